@@ -1,0 +1,123 @@
+"""The guidance-controller: surge law ``COG-eq:tauu``, yaw law ``COG-eq:tau_rgl`` and thrust allocation.
+
+The controller measures the plant at its CG, moves the measurement to the pivot point (where the paper's model
+``COG-eq:dynsys`` holds), evaluates the generated guidance / yaw-rate reference of :mod:`vesselpf.yaw_terms`
+and allocates (tau_u, tau_r) to thrust and rudder angle f = (T_u, T_r).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from .guidance import current_in_path_frame, path_errors, theta_rate, wrap_angle
+from .observer import Estimate
+from .paths import Path, PathPoint
+from .vessel import PivotModel, Vessel, cg_to_point, generalized_force
+from .yaw_terms import yaw_terms
+
+
+class ControlError(ValueError):
+    """The control law cannot be evaluated; ``variable`` and ``value`` name the cause."""
+
+    def __init__(self, variable: str, value: float, message: str):
+        super().__init__(f"{variable} = {value!r}: {message}")
+        self.variable = variable
+        self.value = value
+
+
+@dataclass(frozen=True)
+class ControllerGains:
+    """Gains and references of the guidance-controller (paper's case studies; k_delta chosen, see docs)."""
+
+    u_rd: float = 5.0      # desired relative surge speed [m/s], constant (u_rd' = 0)
+    k_u: float = 0.1       # surge gain [1/s], COG-eq:tauu
+    k1: float = 40.0       # yaw-rate gain [1/s], COG-eq:tau_rgl
+    k2: float = 100.0      # yaw-angle gain [1/s^2], COG-eq:tau_rgl
+    k_delta: float = 1.0   # path-variable gain [m/s], COG-eq:teta
+    mu: float = 1000.0     # look-ahead constant [m^2], COG-eq:Delta
+
+    def validate(self) -> "ControllerGains":
+        for name in ("u_rd", "k_u", "k1", "k2", "k_delta", "mu"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ControlError(name, value, "must be finite and positive")
+        return self
+
+
+class ControlOutput(NamedTuple):
+    """Actuator commands, generalized force at the CG and every diagnostic of the control law."""
+
+    T_u: float
+    T_r: float
+    X: float
+    Y: float
+    N: float
+    tau_u: float
+    tau_r: float
+    theta_dot: float
+    x_bp: float
+    y_bp: float
+    psi_d: float
+    psi_tilde: float
+    r_d: float
+    r_tilde: float
+    C_r: float
+    g: float
+    delta: float
+    VT_hat: float
+    VN_hat: float
+    path: PathPoint
+
+
+class Controller:
+    """Guidance-controller for one hull (given at its CG), one path and one set of gains."""
+
+    def __init__(self, hull_cg: Vessel, path: Path, gains: ControllerGains = ControllerGains()):
+        self.hull = hull_cg.validate()
+        self.gains = gains.validate()
+        self.path = path
+        self.eps = hull_cg.pivot_offset()
+        self.model = PivotModel(hull_cg.moved(self.eps))
+
+    def theta_rate(self, theta: float, meas_cg, Vx_hat: float, Vy_hat: float) -> float:
+        """theta' of ``COG-eq:teta`` (the controller's own state) at the measured CG motion."""
+        x, y, psi, u, v, r = cg_to_point(meas_cg, self.eps)
+        p = self.path.point(theta)
+        x_bp, _ = path_errors(x, y, p.x, p.y, p.gamma)
+        VT, _ = current_in_path_frame(Vx_hat, Vy_hat, p.gamma)
+        return theta_rate(u, v, psi, p.gamma, x_bp, VT, self.gains.k_delta)
+
+    def evaluate(self, theta: float, meas_cg, est: Estimate) -> ControlOutput:
+        """All outputs at one instant; ``meas_cg`` = (x, y, psi, u_r, v_r, r) at the CG.
+
+        Raises :class:`ControlError` where the law is undefined: u_td^2 <= V_N_hat^2 (g) or C_r <= 0.
+        """
+        G, m = self.gains, self.model
+        x, y, psi, u, v, r = cg_to_point(meas_cg, self.eps)  # pivot point
+        p = self.path.point(theta)
+        # surge: COG-eq:tauu with u_rd constant; the closed loop then has u_r' = -k_u (u_r - u_rd)
+        tau_u = -m.F_ur(v, r) + m.hull.d11 / m.hull.m11 * G.u_rd - G.k_u * (u - G.u_rd)
+        du = m.F_ur(v, r) - m.hull.d11 / m.hull.m11 * u + tau_u
+        _, VN = current_in_path_frame(est.Vx, est.Vy, p.gamma)
+        utd_sq = G.u_rd ** 2 + v ** 2
+        if not VN * VN < utd_sq:
+            raise ControlError("VN_hat", VN, f"current estimate across the path reaches u_td = {math.sqrt(utd_sq):.6g} "
+                                             "m/s: g (COG-eq:psidgl) is undefined")
+        t = yaw_terms(p.x, p.y, p.gamma, p.kappa, p.dkappa, x, y, psi, u, v, r, du,
+                      est.Vx, est.Vy, est.dVx, est.dVy, est.ddVx, est.ddVy,
+                      G.u_rd, G.mu, G.k_delta, m.aX, m.bX, m.aY, m.bY)
+        if not t.C_r > 0:
+            raise ControlError("C_r", t.C_r, "Condition 1 (C_r > 0) fails: the yaw-rate reference is undefined")
+        psi_tilde = wrap_angle(psi - t.psi_d)
+        r_tilde = r - t.r_d
+        # COG-eq:tau_rgl: feedforward = known part of r_d', feedback on r~ and psi~
+        tau_r = -m.F_r(u, v, r) + t.r_d_dot - G.k1 * r_tilde - G.k2 * t.C_r * psi_tilde
+        T_u, T_r = m.allocate(tau_u, tau_r)
+        X, Y, N = generalized_force(self.hull, T_u, T_r)
+        out = ControlOutput(T_u, T_r, X, Y, N, tau_u, tau_r, t.theta_dot, t.x_bp, t.y_bp, t.psi_d, psi_tilde,
+                            t.r_d, r_tilde, t.C_r, t.g, t.delta, t.VT, t.VN, p)
+        for name, value in zip(ControlOutput._fields[:-1], out[:-1]):
+            if not math.isfinite(value):
+                raise ControlError(name, value, "not finite")
+        return out

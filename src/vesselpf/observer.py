@@ -1,0 +1,75 @@
+"""Ocean-current observer ``COG-eq:obs`` (Aguiar & Pascoal; as in Moe et al. 2014), initialised as ``eq:estim``.
+
+The observer runs on the kinematics of whatever point it is fed (the plant's CG here): the current is uniform
+and irrotational, so V_x, V_y are the same at every point of the hull.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple, Tuple
+
+from .vessel import kinematics
+
+
+@dataclass(frozen=True)
+class ObserverGains:
+    """Positive gains k_x1, k_y1 (position injection) and k_x2, k_y2 (current estimate) of ``COG-eq:obs``."""
+
+    kx1: float = 1.0
+    ky1: float = 1.0
+    kx2: float = 0.1
+    ky2: float = 0.1
+
+    def validate(self) -> "ObserverGains":
+        for name in ("kx1", "ky1", "kx2", "ky2"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"observer gain {name} = {value!r} must be finite and positive")
+        return self
+
+
+class Estimate(NamedTuple):
+    """Observer outputs: estimates, their rates, and the part of the second derivatives known without V_c.
+
+    dVx = k_x2 x~ is known; ddVx = k_x2 (x' - xhat') = k_x2 (V_x - Vx_hat) - k_x2 k_x1 x~ has the unknown part
+    k_x2 V~_x, so ddVx_known = -k_x2 k_x1 x~ (likewise for y). The controller's feedforward needs only these.
+    """
+
+    x: float
+    y: float
+    Vx: float
+    Vy: float
+    dx: float
+    dy: float
+    dVx: float
+    dVy: float
+    ddVx: float
+    ddVy: float
+
+
+def initial_state(x: float, y: float) -> Tuple[float, float, float, float]:
+    """``eq:estim``: estimate at the measured position, current estimate zero."""
+    return (x, y, 0.0, 0.0)
+
+
+def observer_rhs(k: ObserverGains, state, x, y, psi, u, v):
+    """d/dt (xhat, yhat, Vx_hat, Vy_hat), ``COG-eq:obs``, for measured position, heading and relative velocity."""
+    xh, yh, Vxh, Vyh = state
+    ex, ey = x - xh, y - yh
+    xd, yd = kinematics(u, v, psi, Vxh, Vyh)
+    return (xd + k.kx1 * ex, yd + k.ky1 * ey, k.kx2 * ex, k.ky2 * ey)
+
+
+def estimate(k: ObserverGains, state, x, y, psi, u, v) -> Estimate:
+    """Outputs of the observer at one instant (see :class:`Estimate`)."""
+    xh, yh, Vxh, Vyh = state
+    ex, ey = x - xh, y - yh
+    dx, dy, dVx, dVy = observer_rhs(k, state, x, y, psi, u, v)
+    return Estimate(xh, yh, Vxh, Vyh, dx, dy, dVx, dVy, -k.kx2 * k.kx1 * ex, -k.ky2 * k.ky1 * ey)
+
+
+def lyapunov_W(k: ObserverGains, state, x, y, Vx, Vy) -> float:
+    """W = x~^2 + y~^2 + V~_x^2 / k_x2 + V~_y^2 / k_y2 of section ``COG-subsec:obs`` (non-increasing)."""
+    xh, yh, Vxh, Vyh = state
+    return (x - xh) ** 2 + (y - yh) ** 2 + (Vx - Vxh) ** 2 / k.kx2 + (Vy - Vyh) ** 2 / k.ky2

@@ -1,0 +1,226 @@
+"""The 3-DOF vessel: hull matrices, the pivot-point change of coordinates and the plant ODE.
+
+Equations as in the paper: the CG-frame model ``COG_eq:relVelMod`` (matrices ``COG_eq:B``), the pivot point of
+Fredriksen & Pettersen (2004) and the pivot-point model ``COG-eq:dynsys`` with ``F_ur``, ``X``, ``Y``, ``F_r``
+(``COG-eq:Xur``, ``COG-eq:Yur``). Plain floats and tuples (no numpy): this code runs inside FMUs on every step.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from typing import Tuple
+
+Vec3 = Tuple[float, float, float]
+Mat3 = Tuple[Vec3, Vec3, Vec3]
+
+#: names of the structural nonzeros of M, D (3x3) and B (3x2) of a port-starboard symmetric hull
+MATRIX_ENTRIES = ("m11", "m22", "m23", "m32", "m33", "d11", "d22", "d23", "d32", "d33", "b11", "b22", "b32")
+
+
+class VesselError(ValueError):
+    """Hull parameters the model cannot use (non-finite, singular or non-positive mass matrix, no pivot point)."""
+
+
+@dataclass(frozen=True)
+class Vessel:
+    """Port-starboard symmetric hull, ``COG_eq:B``: M, D (3x3) and B (3x2) at one body-fixed reference point.
+
+    Defaults: the offshore supply vessel of ``shared/paper/NOTES.md`` (SI units, at the centre of gravity).
+    """
+
+    m11: float = 7.22e6
+    m22: float = 1.21e7
+    m23: float = -3.63e7
+    m32: float = -3.63e7
+    m33: float = 4.75e9
+    d11: float = 95070.0
+    d22: float = 4.34e6
+    d23: float = -2.27e6
+    d32: float = -1.88e7
+    d33: float = 7.57e8
+    b11: float = 1.0
+    b22: float = -1.13e6
+    b32: float = 9.63e7
+
+    # -- matrices -----------------------------------------------------------------------------------------------
+    @property
+    def M(self) -> Mat3:
+        return ((self.m11, 0.0, 0.0), (0.0, self.m22, self.m23), (0.0, self.m32, self.m33))
+
+    @property
+    def D(self) -> Mat3:
+        return ((self.d11, 0.0, 0.0), (0.0, self.d22, self.d23), (0.0, self.d32, self.d33))
+
+    @property
+    def B(self) -> Tuple[Tuple[float, float], ...]:
+        return ((self.b11, 0.0), (0.0, self.b22), (0.0, self.b32))
+
+    def as_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    def validate(self) -> "Vessel":
+        """Raise :class:`VesselError` naming the entry if the hull cannot be simulated or controlled."""
+        for name in MATRIX_ENTRIES:
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                raise VesselError(f"{name} = {value!r} is not finite")
+        if not self.m11 > 0:
+            raise VesselError(f"m11 = {self.m11!r} must be positive")
+        det = self.m22 * self.m33 - self.m23 * self.m32
+        if not (self.m22 > 0 and self.m33 > 0 and det > 0):
+            raise VesselError(
+                f"mass matrix not positive definite: m22 = {self.m22!r}, m33 = {self.m33!r}, "
+                f"m22*m33 - m23*m32 = {det!r}"
+            )
+        if self.b11 == 0:
+            raise VesselError("b11 = 0: the surge thrust has no effect")
+        return self
+
+    # -- change of reference point ------------------------------------------------------------------------------
+    def pivot_offset(self) -> float:
+        """eps: distance of the pivot point ahead of this reference point, where the sway row of M^-1 B vanishes.
+
+        With H = I, H[1,2] = -eps: sway row of (H^-1 M^-1 B) = (M^-1 B)[1] + eps (M^-1 B)[2] = 0, i.e.
+        eps = -(m33 b22 - m23 b32) / (m22 b32 - m32 b22) (Fredriksen & Pettersen 2004; NOTES.md for m23 = m32).
+        """
+        den = self.m22 * self.b32 - self.m32 * self.b22
+        if den == 0:
+            raise VesselError("the rudder does not act on yaw at any point (m22 b32 - m32 b22 = 0): no pivot point")
+        return -(self.m33 * self.b22 - self.m23 * self.b32) / den
+
+    def moved(self, eps: float) -> "Vessel":
+        """The same hull with the body frame moved ``eps`` ahead along the centre line: H^T M H, H^T D H, H^T B."""
+        # H = [[1,0,0],[0,1,-eps],[0,0,1]]; (H^T A H)[1,2] = a12' ...: only the 2x2 sway-yaw block changes.
+        def block(a22, a23, a32, a33):
+            return (a22, a23 - eps * a22, a32 - eps * a22, a33 - eps * (a23 + a32) + eps * eps * a22)
+
+        m22, m23, m32, m33 = block(self.m22, self.m23, self.m32, self.m33)
+        d22, d23, d32, d33 = block(self.d22, self.d23, self.d32, self.d33)
+        return replace(self, m23=m23, m32=m32, m33=m33, d23=d23, d32=d32, d33=d33,
+                       b32=self.b32 - eps * self.b22, m22=m22, d22=d22)
+
+    def at_pivot(self) -> "Vessel":
+        """The hull expressed at its pivot point: the model of ``COG-eq:dynsys``."""
+        return self.moved(self.pivot_offset())
+
+
+# -- pivot-point model COG-eq:dynsys ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PivotModel:
+    """Coefficients of ``COG-eq:dynsys`` for a hull expressed at its pivot point.
+
+    u_r' = F_ur(v_r, r) - d11/m11 u_r + tau_u;  v_r' = X(u_r) r + Y(u_r) v_r;  r' = F_r(u_r, v_r, r) + tau_r,
+    with X(u) = aX u + bX (``COG-eq:Xur``), Y(u) = aY u + bY (``COG-eq:Yur``), and (tau_u, tau_r) = M^-1 B f.
+    """
+
+    hull: Vessel
+
+    def __post_init__(self):
+        h = self.hull
+        det = h.m22 * h.m33 - h.m23 * h.m32
+        object.__setattr__(self, "det", det)
+        object.__setattr__(self, "aX", (h.m23 * h.m32 - h.m11 * h.m33) / det)
+        object.__setattr__(self, "bX", (h.d33 * h.m23 - h.d23 * h.m33) / det)
+        object.__setattr__(self, "aY", (h.m22 - h.m11) * h.m23 / det)
+        object.__setattr__(self, "bY", -(h.d22 * h.m33 - h.d32 * h.m23) / det)
+        # effect of f = (T_u, T_r) on (u_r', r'): M^-1 B, surge and yaw rows
+        object.__setattr__(self, "gain_u", h.b11 / h.m11)
+        object.__setattr__(self, "gain_r", (h.m22 * h.b32 - h.m32 * h.b22) / det)
+        object.__setattr__(self, "gain_v", (h.m33 * h.b22 - h.m23 * h.b32) / det)
+
+    def X(self, u):
+        """Sway coupling to yaw rate, ``COG-eq:Xur``."""
+        return self.aX * u + self.bX
+
+    def Y(self, u):
+        """Sway damping, ``COG-eq:Yur`` (Assumption 2 asks Y < 0)."""
+        return self.aY * u + self.bY
+
+    def F_ur(self, v, r):
+        """Surge Coriolis term (m22 v_r + m23 r) r / m11 of ``COG-eq:urdot``."""
+        h = self.hull
+        return (h.m22 * v + h.m23 * r) * r / h.m11
+
+    def F_r(self, u, v, r):
+        """Yaw dynamics without input, ``COG-eq:rdot``."""
+        h = self.hull
+        return ((h.m23 * h.d22 - h.m22 * (h.d32 + (h.m22 - h.m11) * u)) * v
+                + (h.m23 * (h.d23 + h.m11 * u) - h.m22 * (h.d33 + h.m23 * u)) * r) / self.det
+
+    def accelerations(self, u, v, r, tau_u, tau_r) -> Vec3:
+        """(u_r', v_r', r') of ``COG-eq:urdot``-``COG-eq:rdot``."""
+        h = self.hull
+        return (self.F_ur(v, r) - h.d11 / h.m11 * u + tau_u, self.X(u) * r + self.Y(u) * v, self.F_r(u, v, r) + tau_r)
+
+    def allocate(self, tau_u: float, tau_r: float) -> Tuple[float, float]:
+        """f = (T_u, T_r) that produces the accelerations (tau_u, tau_r); the sway row of M^-1 B is zero here."""
+        return tau_u / self.gain_u, tau_r / self.gain_r
+
+
+# -- CG-frame plant COG_eq:relVelMod ------------------------------------------------------------------------------
+def kinematics(u, v, psi, Vx, Vy, ops=math):
+    """Inertial velocity (x', y') = R(psi) [u_r, v_r] + V_c, ``COG-eq:xdot``-``COG-eq:ydot``."""
+    c, s = ops.cos(psi), ops.sin(psi)
+    return u * c - v * s + Vx, u * s + v * c + Vy
+
+
+def coriolis_force(h: Vessel, u: float, v: float, r: float) -> Vec3:
+    """C(nu_r) nu_r with C of ``COG_eq:relVelMod`` (built from m11, m22, m23)."""
+    return (-(h.m22 * v + h.m23 * r) * r, h.m11 * u * r, (h.m22 * v + h.m23 * r) * u - h.m11 * u * v)
+
+
+def relative_acceleration(h: Vessel, nu: Vec3, force: Vec3) -> Vec3:
+    """nu_r' = M^-1 (force - C(nu_r) nu_r - D nu_r), ``COG_eq:relVelMod`` (force = B f, or any [X, Y, N])."""
+    u, v, r = nu
+    cu, cv, cr = coriolis_force(h, u, v, r)
+    f0 = force[0] - cu - h.d11 * u
+    f1 = force[1] - cv - h.d22 * v - h.d23 * r
+    f2 = force[2] - cr - h.d32 * v - h.d33 * r
+    det = h.m22 * h.m33 - h.m23 * h.m32
+    return f0 / h.m11, (h.m33 * f1 - h.m23 * f2) / det, (h.m22 * f2 - h.m32 * f1) / det
+
+
+def generalized_force(h: Vessel, thrust: float, rudder: float) -> Vec3:
+    """B f = [X, Y, N] for f = (T_u, T_r), ``COG_eq:B``."""
+    return h.b11 * thrust, h.b22 * rudder, h.b32 * rudder
+
+
+def plant_rhs(h: Vessel, state, force: Vec3, current: Tuple[float, float]):
+    """d/dt of the plant state (x, y, psi, u_r, v_r, r) under a held force [X, Y, N] and current (V_x, V_y)."""
+    x, y, psi, u, v, r = state
+    xd, yd = kinematics(u, v, psi, current[0], current[1])
+    du, dv, dr = relative_acceleration(h, (u, v, r), force)
+    return (xd, yd, r, du, dv, dr)
+
+
+def rk4(rhs, state, h: float):
+    """One classical Runge-Kutta step of an autonomous ODE ``rhs(state) -> tuple``."""
+    k1 = rhs(state)
+    k2 = rhs(tuple(s + 0.5 * h * k for s, k in zip(state, k1)))
+    k3 = rhs(tuple(s + 0.5 * h * k for s, k in zip(state, k2)))
+    k4 = rhs(tuple(s + h * k for s, k in zip(state, k3)))
+    return tuple(s + h / 6.0 * (a + 2.0 * b + 2.0 * c + d) for s, a, b, c, d in zip(state, k1, k2, k3, k4))
+
+
+def integrate(rhs, state, duration: float, max_substep: float):
+    """Fixed-substep RK4 over ``duration`` with substeps no longer than ``max_substep`` (inputs held)."""
+    n = max(1, int(math.ceil(duration / max_substep - 1e-9)))
+    h = duration / n
+    for _ in range(n):
+        state = rk4(rhs, state, h)
+    return state
+
+
+# -- reference points --------------------------------------------------------------------------------------------
+def cg_to_point(state, eps: float):
+    """Plant state at the CG -> the same motion at a point ``eps`` ahead: x + eps cos psi, ..., v_r + eps r."""
+    x, y, psi, u, v, r = state
+    return (x + eps * math.cos(psi), y + eps * math.sin(psi), psi, u, v + eps * r, r)
+
+
+def point_to_cg(state, eps: float):
+    """Inverse of :func:`cg_to_point`."""
+    return cg_to_point(state, -eps)
+
+
+SUPPLY_VESSEL = Vessel()
