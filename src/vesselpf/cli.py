@@ -1,0 +1,73 @@
+"""``vesselpf`` command line: build the FMUs, run and check the case studies, verify against a monolithic solve."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def _build(args) -> int:
+    from .build import build_all
+
+    for path in build_all(args.dest, ssp=not args.fmus_only):
+        print(path)
+    return 0
+
+
+def _run(args) -> int:
+    from .runner import run_command
+
+    return run_command(args)
+
+
+def _check(args) -> int:
+    from .conditions import check_command
+
+    return check_command(args)
+
+
+def _verify(args) -> int:
+    from .verify import verify_command
+
+    return verify_command(args)
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="vesselpf", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    b = sub.add_parser("build", help="build the FMUs (and the case-study .ssp archives) into dist/")
+    b.add_argument("--dest", default="dist", help="output folder (default: dist)")
+    b.add_argument("--fmus-only", action="store_true", help="build the .fmu files only")
+    b.set_defaults(func=_build)
+
+    r = sub.add_parser("run", help="run a case study (sine, zigzag) or an .ssp/.ssd file with the fmpy master")
+    r.add_argument("system", help="sine | zigzag | path/to/system.ssp | path/to/SystemStructure.ssd")
+    r.add_argument("--step", type=float, default=None, help="macro step [s] (default: the case's)")
+    r.add_argument("--stop", type=float, default=None, help="stop time [s] (default: the case's)")
+    r.add_argument("--output-interval", type=float, default=None, help="recording interval [s]")
+    r.add_argument("--out", default=None, help="output folder (default: results/<name>)")
+    r.add_argument("--no-plots", action="store_true", help="do not draw the figures")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=_run)
+
+    c = sub.add_parser("check", help="print the paper's conditions computed from a case's parameters")
+    c.add_argument("case", help="sine | zigzag")
+    c.add_argument("--results", default=None, help="results CSV of a run, for min C_r (Condition 1)")
+    c.set_defaults(func=_check)
+
+    v = sub.add_parser("verify", help="compare the co-simulation with a monolithic solve_ivp of the same loop")
+    v.add_argument("case", help="sine | zigzag")
+    v.add_argument("--step", type=float, default=None, help="macro step [s] (default: the case's)")
+    v.add_argument("--stop", type=float, default=None, help="stop time [s]")
+    v.add_argument("--convergence", action="store_true", help="also run the macro-step convergence study")
+    v.set_defaults(func=_verify)
+    return p
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
