@@ -96,8 +96,9 @@ class Controller:
         G, m = self.gains, self.model
         x, y, psi, u, v, r = cg_to_point(meas_cg, self.eps)  # pivot point
         p = self.path.point(theta)
-        # surge: COG-eq:tauu with u_rd constant; the closed loop then has u_r' = -k_u (u_r - u_rd)
-        tau_u = -m.F_ur(v, r) + m.hull.d11 / m.hull.m11 * G.u_rd - G.k_u * (u - G.u_rd)
+        # surge: COG-eq:tauu, feedback-linearising so that u~' = -k_u u~ (COG-eq:utild); the print has
+        # d11/m11 u_rd where d11/m11 u_r cancels the damping (docs/derivation.md); u_rd constant
+        tau_u = -m.F_ur(v, r) + m.hull.d11 / m.hull.m11 * u - G.k_u * (u - G.u_rd)
         du = m.F_ur(v, r) - m.hull.d11 / m.hull.m11 * u + tau_u
         _, VN = current_in_path_frame(est.Vx, est.Vy, p.gamma)
         utd_sq = G.u_rd ** 2 + v ** 2
