@@ -1,0 +1,146 @@
+"""GuidanceController FMU: surge and yaw laws with the path variable theta as state (``COG-eq:teta``).
+
+theta is integrated by RK4 over each step with the inputs held (``Controller.theta_rate``); the outputs are
+``Controller.evaluate`` at the current theta and inputs, computed lazily when an input changed (direct feedthrough).
+"""
+import inspect
+import math
+
+from vesselpf.control import Controller, ControllerGains
+from vesselpf.fmu_support import VesselFmu, declare_hull, hull_from
+from vesselpf.observer import Estimate
+from vesselpf.paths import SinePath, make_path
+from vesselpf.vessel import SUPPLY_VESSEL, integrate
+
+MEAS = ("x", "y", "psi", "u_r", "v_r", "r")
+EST = ("Vx_hat", "Vy_hat", "dVx_hat", "dVy_hat", "ddVx_known", "ddVy_known")
+GAINS = ("u_rd", "k_u", "k1", "k2", "k_delta", "mu")
+SINE = {"sine_amplitude": "amplitude", "sine_half_wavelength": "half_wavelength", "sine_x_end": "x_end"}
+
+_ALL = MEAS + EST
+_POSE = ("x", "y", "psi")
+_HEADING = _POSE + ("v_r", "r", "Vx_hat", "Vy_hat")
+_RATE = _POSE + ("u_r", "v_r", "r", "Vx_hat", "Vy_hat", "dVx_hat", "dVy_hat")
+_SURGE = ("u_r", "v_r", "r")
+#: output -> (ControlOutput field or path-point field, unit, description, inputs it depends on directly);
+#: the dependencies are those of the control law, checked by perturbation in tests/test_fmu_controller.py
+OUTPUTS = {
+    "T_u": ("T_u", "N", "surge thrust", _SURGE),
+    "T_r": ("T_r", "rad", "rudder angle", _ALL),
+    "X": ("X", "N", "generalized force B f at the CG: surge force", _SURGE),
+    "Y": ("Y", "N", "generalized force B f at the CG: sway force", _ALL),
+    "N": ("N", "N.m", "generalized force B f at the CG: yaw moment", _ALL),
+    "x_bp": ("x_bp", "m", "along-track error x_b/p (pivot point, path frame at theta)", _POSE),
+    "y_bp": ("y_bp", "m", "cross-track error y_b/p (pivot point, path frame at theta)", _POSE),
+    "psi_d": ("psi_d", "rad", "desired heading, COG-eq:psidgl", _HEADING),
+    "psi_tilde": ("psi_tilde", "rad", "heading error psi - psi_d, wrapped to [-pi, pi)", _HEADING),
+    "r_d": ("r_d", "rad/s", "yaw-rate reference, COG-eq:rdgl", _RATE),
+    "r_tilde": ("r_tilde", "rad/s", "yaw-rate error r - r_d", _RATE),
+    "C_r": ("C_r", "1", "C_r of Condition 1 (must stay positive)", _POSE + ("u_r", "v_r", "r", "Vx_hat", "Vy_hat")),
+    "g": ("g", "m", "current compensation g of the guidance", _HEADING),
+    "Delta": ("delta", "m", "look-ahead distance, COG-eq:Delta", _POSE),
+    "tau_u": ("tau_u", "m/s2", "surge acceleration command, COG-eq:tauu", _SURGE),
+    "tau_r": ("tau_r", "rad/s2", "yaw acceleration command, COG-eq:tau_rgl", _ALL),
+    "x_path": ("path.x", "m", "path point at theta: x", ()),
+    "y_path": ("path.y", "m", "path point at theta: y", ()),
+    "gamma_path": ("path.gamma", "rad", "path heading gamma_p at theta", ()),
+    "kappa_path": ("path.kappa", "1/m", "path curvature at theta", ()),
+}
+
+
+class GuidanceController(VesselFmu):
+    """Controller: thrust and rudder angle (direct feedthrough) and the path variable theta (state)."""
+
+    description = ("Guidance-controller of Belleter et al.: surge law COG-eq:tauu, LOS-like guidance COG-eq:psidgl "
+                   "with current compensation, yaw law COG-eq:tau_rgl, path-variable update COG-eq:teta; vesselpf")
+    internal_state = ("_theta", "_out")
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        gains = ControllerGains()
+        for name, unit, what in zip(MEAS, ("m", "m", "rad", "m/s", "m/s", "rad/s"),
+                                    ("measured CG position x", "measured CG position y", "measured heading",
+                                     "measured surge velocity relative to the water, at the CG (default u_rd)",
+                                     "measured sway velocity relative to the water, at the CG",
+                                     "measured yaw rate")):
+            self.input(name, gains.u_rd if name == "u_r" else 0.0, unit, what)
+        for name, unit, what in zip(EST, ("m/s", "m/s", "m/s2", "m/s2", "m/s3", "m/s3"),
+                                    ("current estimate x", "current estimate y", "rate of Vx_hat", "rate of Vy_hat",
+                                     "known part of the second derivative of Vx_hat",
+                                     "known part of the second derivative of Vy_hat")):
+            self.input(name, 0.0, unit, "observer output: " + what)
+        for name, unit, what in zip(GAINS, ("m/s", "1/s", "1/s", "1/s2", "m/s", "m2"),
+                                    ("desired relative surge speed", "surge gain, COG-eq:tauu",
+                                     "yaw-rate gain, COG-eq:tau_rgl", "yaw-angle gain, COG-eq:tau_rgl",
+                                     "path-variable gain, COG-eq:teta", "look-ahead constant, COG-eq:Delta")):
+            self.parameter(name, getattr(gains, name), unit, what)
+        declare_hull(self, SUPPLY_VESSEL)
+        self.parameter("path", SinePath.code, "1", "path: 1 = sine, 2 = zig-zag", integer=True)
+        sine = inspect.signature(SinePath).parameters
+        for name, arg in SINE.items():
+            self.parameter(name, sine[arg].default, "m", f"sine path y = A sin(pi x / L): {arg}")
+        self.parameter("theta0", 0.0, "m", "initial path variable (arc length)")
+        self.parameter("max_substep", 0.01, "s", "longest RK4 substep of theta inside doStep")
+        self._theta = 0.0
+        self._out = None  # cached outputs for the current theta and inputs (None: to compute)
+        self.controller = None
+        self.output("theta", lambda: self._theta, "m", "path variable (state), COG-eq:teta", depends=(),
+                    initial_depends=("theta0",))
+        for name, (field, unit, what, deps) in OUTPUTS.items():
+            self.output(name, (lambda name=name: self.outputs()[name]), unit, what, depends=deps)
+
+    def _build(self) -> Controller:
+        options = {arg: self.value(name) for name, arg in SINE.items()}
+        path = make_path(self.value("path"), **options)
+        return Controller(hull_from(self), path, ControllerGains(**{n: self.value(n) for n in GAINS}))
+
+    def configure(self):
+        self.controller = self._build()
+        h = self.value("max_substep")
+        if not h > 0:
+            raise ValueError(f"parameter max_substep = {h!r} must be positive")
+        self._theta = float(self.value("theta0"))
+        self._out = None
+
+    def restored(self):
+        if self._config_error is None:
+            self.controller = self._build()
+
+    def inputs_changed(self):
+        self._out = None
+
+    def _estimate(self) -> Estimate:
+        Vx, Vy, dVx, dVy, ddVx, ddVy = self.values(EST)
+        nan = float("nan")  # the control law uses only the current estimates: x_hat, y_hat and their rates unused
+        return Estimate(nan, nan, Vx, Vy, nan, nan, dVx, dVy, ddVx, ddVy)
+
+    def outputs(self):
+        """All outputs at the current theta and inputs (raises the core's ControlError naming the variable)."""
+        if self._out is None:
+            if self.controller is None:
+                raise ValueError(self._config_error or "not initialized")
+            bad = self.check_inputs()
+            if bad:
+                raise ValueError(bad)
+            out = self.controller.evaluate(self._theta, self.values(MEAS), self._estimate())
+            values = out._asdict()
+            for key, value in out.path._asdict().items():
+                values["path." + key] = value
+            self._out = {name: values[spec[0]] for name, spec in OUTPUTS.items()}
+        return self._out
+
+    def step(self, t, dt):
+        bad = self.check_inputs()
+        if bad:
+            return bad
+        if not dt > 0:
+            return f"step size = {dt!r} must be positive"
+        self.outputs()  # the law must be defined at the inputs the master used over this step (ControlError)
+        meas, (Vx, Vy) = self.values(MEAS), self.values(("Vx_hat", "Vy_hat"))
+        rate = self.controller.theta_rate
+        theta, = integrate(lambda s: (rate(s[0], meas, Vx, Vy),), (self._theta,), dt, self.value("max_substep"))
+        if not math.isfinite(theta):
+            return f"theta = {theta!r} after the step is not finite (a smaller step may help)"
+        self._theta = theta
+        self._out = None
+        return None

@@ -1,0 +1,94 @@
+"""CurrentObserver FMU: ocean-current observer ``COG-eq:obs``, initialised as ``eq:estim``, RK4 with inputs held."""
+from vesselpf.fmu_support import VesselFmu, first_non_finite
+from vesselpf.observer import ObserverGains, estimate, initial_state, observer_rhs
+from vesselpf.vessel import integrate
+
+INPUTS = ("x", "y", "psi", "u_r", "v_r")
+STATE = ("x_hat", "y_hat", "Vx_hat", "Vy_hat")
+GAINS = ("kx1", "ky1", "kx2", "ky2")
+#: longest RK4 substep inside doStep [s] (not a parameter of docs/fmu-interfaces.md; the error dynamics are ~1 s)
+MAX_SUBSTEP = 0.01
+
+#: Estimate field -> (output name, unit, description, inputs it depends on directly)
+RATES = {
+    "dx": ("dx_hat", "m/s", "rate of x_hat", ("x", "psi", "u_r", "v_r")),
+    "dy": ("dy_hat", "m/s", "rate of y_hat", ("y", "psi", "u_r", "v_r")),
+    "dVx": ("dVx_hat", "m/s2", "rate of Vx_hat: k_x2 x~", ("x",)),
+    "dVy": ("dVy_hat", "m/s2", "rate of Vy_hat: k_y2 y~", ("y",)),
+    "ddVx": ("ddVx_known", "m/s3", "known part -k_x1 k_x2 x~ of the second derivative of Vx_hat", ("x",)),
+    "ddVy": ("ddVy_known", "m/s3", "known part -k_y1 k_y2 y~ of the second derivative of Vy_hat", ("y",)),
+}
+
+
+class CurrentObserver(VesselFmu):
+    """Observer: position and current estimates (states) and their rates (direct feedthrough from the inputs)."""
+
+    description = ("Ocean-current observer COG-eq:obs (estimate set to the measured position and zero current at "
+                   "initialization, eq:estim); vesselpf, after Belleter et al.")
+    internal_state = ("_state", "_rates")
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        for name, unit, what in zip(INPUTS, ("m", "m", "rad", "m/s", "m/s"),
+                                    ("measured CG position x", "measured CG position y", "measured heading",
+                                     "measured surge velocity relative to the water (default 1 m/s at a fixed position: the "
+                                     "estimate converges to a current of -1 m/s)",
+                                     "measured sway velocity relative to the water")):
+            self.input(name, 1.0 if name == "u_r" else 0.0, unit, what)
+        defaults = ObserverGains()
+        for name, unit, what in zip(GAINS, ("1/s", "1/s", "1/s2", "1/s2"),
+                                    ("position injection gain k_x1", "position injection gain k_y1",
+                                     "current estimate gain k_x2", "current estimate gain k_y2")):
+            self.parameter(name, getattr(defaults, name), unit, what)
+        self.gains = defaults
+        self._state = initial_state(*self.values(("x", "y")))
+        self._rates = None  # cached rate outputs for the current inputs and state (None: to compute)
+        for i, (name, unit, what) in enumerate(zip(
+                STATE, ("m", "m", "m/s", "m/s"),
+                ("estimate of the CG position x", "estimate of the CG position y",
+                 "estimate of the current x component", "estimate of the current y component"))):
+            self.output(name, (lambda i=i: self._state[i]), unit, what, depends=(),
+                        initial_depends=("x",) if i == 0 else ("y",) if i == 1 else ())
+        for field, (name, unit, what, deps) in RATES.items():
+            self.output(name, (lambda field=field: self.rates()[field]), unit, what, depends=deps,
+                        initial_depends=deps + GAINS)
+
+    def configure(self):
+        self.gains = ObserverGains(**{n: self.value(n) for n in GAINS}).validate()
+        bad = first_non_finite(zip(("x", "y"), self.values(("x", "y"))))
+        if bad:
+            raise ValueError(f"input {bad} is not finite: the estimate starts at the measured position")
+        self._state = initial_state(*self.values(("x", "y")))
+        self._rates = None
+
+    def restored(self):
+        if self._config_error is None:
+            self.gains = ObserverGains(**{n: self.value(n) for n in GAINS}).validate()
+
+    def inputs_changed(self):
+        self._rates = None
+
+    def rates(self):
+        """Rate outputs at the current inputs and state (cached until an input or the state changes)."""
+        if self._rates is None:
+            bad = self.check_inputs()
+            if bad:
+                raise ValueError(bad)
+            est = estimate(self.gains, self._state, *self.values(INPUTS))._asdict()
+            self._rates = {field: est[field] for field in RATES}
+        return self._rates
+
+    def step(self, t, dt):
+        bad = self.check_inputs()
+        if bad:
+            return bad
+        if not dt > 0:
+            return f"step size = {dt!r} must be positive"
+        meas = self.values(INPUTS)
+        new = integrate(lambda s: observer_rhs(self.gains, s, *meas), self._state, dt, MAX_SUBSTEP)
+        bad = first_non_finite(zip(STATE, new))
+        if bad:
+            return f"state {bad} after the step is not finite (a smaller step may help)"
+        self._state = tuple(new)
+        self._rates = None
+        return None

@@ -1,0 +1,60 @@
+"""VesselPlant FMU: the 3-DOF hull at the CG, ``COG_eq:relVelMod``, RK4 substeps with inputs held over each step."""
+from vesselpf.fmu_support import VesselFmu, declare_hull, first_non_finite, hull_from
+from vesselpf.vessel import SUPPLY_VESSEL, generalized_force, integrate, plant_rhs
+
+STATE = ("x", "y", "psi", "u_r", "v_r", "r")
+INITIAL = ("x0", "y0", "psi0", "u0", "v0", "r0")
+
+
+class VesselPlant(VesselFmu):
+    """Plant: position, heading and velocity relative to the water of the hull's CG (no direct feedthrough)."""
+
+    description = ("3-DOF underactuated vessel at the centre of gravity (COG_eq:relVelMod) in a uniform ocean current; "
+                   "vesselpf, after Belleter et al., observer-based path following in ocean currents")
+    internal_state = ("_state",)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.input("T_u", 5e5, "N", "surge thrust (default 5e5 N: the vessel accelerates ahead)")
+        self.input("T_r", 0.0, "rad", "rudder angle")
+        self.input("V_x", 0.0, "m/s", "ocean current, inertial x component")
+        self.input("V_y", 0.0, "m/s", "ocean current, inertial y component")
+        declare_hull(self, SUPPLY_VESSEL)
+        for name, unit, what in zip(INITIAL, ("m", "m", "rad", "m/s", "m/s", "rad/s"),
+                                    ("x", "y", "heading", "relative surge velocity", "relative sway velocity",
+                                     "yaw rate")):
+            self.parameter(name, 0.0, unit, f"initial {what} of the CG")
+        self.parameter("max_substep", 0.01, "s", "longest RK4 substep inside doStep")
+        self._state = self.values(INITIAL)
+        self.hull = SUPPLY_VESSEL
+        for i, (name, unit, what, x0) in enumerate(zip(
+                STATE, ("m", "m", "rad", "m/s", "m/s", "rad/s"),
+                ("CG position x", "CG position y", "heading", "surge velocity relative to the water, at the CG",
+                 "sway velocity relative to the water, at the CG", "yaw rate"), INITIAL)):
+            self.output(name, (lambda i=i: self._state[i]), unit, what, depends=(), initial_depends=(x0,))
+
+    def configure(self):
+        self.hull = hull_from(self)
+        h = self.value("max_substep")
+        if not h > 0:
+            raise ValueError(f"parameter max_substep = {h!r} must be positive")
+        self._state = self.values(INITIAL)
+
+    def restored(self):
+        if self._config_error is None:
+            self.hull = hull_from(self)
+
+    def step(self, t, dt):
+        bad = self.check_inputs()
+        if bad:
+            return bad
+        if not dt > 0:
+            return f"step size = {dt!r} must be positive"
+        force = generalized_force(self.hull, self.value("T_u"), self.value("T_r"))
+        current = (self.value("V_x"), self.value("V_y"))
+        new = integrate(lambda s: plant_rhs(self.hull, s, force, current), self._state, dt, self.value("max_substep"))
+        bad = first_non_finite(zip(STATE, new))
+        if bad:
+            return f"state {bad} after the step is not finite (a smaller step may help)"
+        self._state = tuple(new)
+        return None

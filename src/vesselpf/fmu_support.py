@@ -1,0 +1,318 @@
+"""Base class of the four pythonfmu shells: declared variables with units, a full ModelStructure, complete FMU state.
+
+Why: pythonfmu 0.7.0 writes no units, no dependencies and no ``InitialUnknowns``, saves only registered variables
+in an FMU state, and turns every Python exception into ``fmi2Fatal`` with the exception's repr in the log. Here:
+
+- ``parameter``/``input``/``output`` declare a variable with unit, description and start value; outputs list the
+  inputs they depend on (``ModelStructure/Outputs``) and the knowns their initial value depends on
+  (``InitialUnknowns``); ``to_xml`` adds ``UnitDefinitions`` and those attributes.
+- Status mapping of the pythonfmu C wrapper (0.7.0, measured with fmpy): ``do_step`` returning a false value ->
+  ``fmi2Discard``, a true value -> ``fmi2OK``; the return value of ``exit_initialization_mode`` is ignored; any
+  exception in any callback -> ``fmi2Fatal`` (message "Fatal py exception encountered: ..."). No Python path leads
+  to ``fmi2Error``. So nothing here raises: a failure is logged ONCE with status fmi2Error (naming the variable and
+  its value), the outputs keep their last good values, and every following ``doStep`` returns ``fmi2Discard`` until
+  the cause is gone (a bad parameter stays: the instance never steps).
+- ``_get_fmu_state``/``_set_fmu_state`` save every input and parameter value plus the attributes a shell lists in
+  ``internal_state`` (states, latches, cached outputs), so restoring reproduces the run exactly.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable, Dict, Iterable, List, Optional, Sequence, Tuple
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Status
+
+from . import __version__
+
+#: SI base-unit exponents of every unit the FMUs use (FMI 2.0 ``BaseUnit``: kg, m, s, rad)
+UNITS: Dict[str, Dict[str, int]] = {
+    "1": {},
+    "m": {"m": 1},
+    "m2": {"m": 2},
+    "1/m": {"m": -1},
+    "s": {"s": 1},
+    "1/s": {"s": -1},
+    "1/s2": {"s": -2},
+    "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "m/s3": {"m": 1, "s": -3},
+    "rad": {"rad": 1},
+    "rad/s": {"rad": 1, "s": -1},
+    "rad/s2": {"rad": 1, "s": -2},
+    "kg": {"kg": 1},
+    "kg.m": {"kg": 1, "m": 1},
+    "kg.m2": {"kg": 1, "m": 2},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "N.s/m": {"kg": 1, "s": -1},
+    "N.s": {"kg": 1, "m": 1, "s": -1},
+    "N.m.s": {"kg": 1, "m": 2, "s": -1},
+    "N/rad": {"kg": 1, "m": 1, "s": -2, "rad": -1},
+    "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
+}
+
+#: exceptions the core raises for inputs or parameters it cannot use (VesselError, ControlError are ValueErrors)
+EXPECTED_ERRORS = (ValueError, ArithmeticError)
+
+
+def first_non_finite(values: Iterable[Tuple[str, float]]) -> Optional[str]:
+    """``"name = value"`` of the first pair whose value is NaN or infinite, else None."""
+    for name, value in values:
+        if not math.isfinite(value):
+            return f"{name} = {value!r}"
+    return None
+
+
+class VesselFmu(Fmi2Slave):
+    """Common FMU machinery of the vesselpf shells (see the module docstring)."""
+
+    author = "the vesselpf developers"
+    license = "MIT"
+    version = __version__
+    copyright = "Copyright (c) 2026 the vesselpf developers (MIT License)"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=100.0, step_size=0.02)
+
+    #: attribute names (besides variable values) that make up the FMU state; values: float/int/bool/None,
+    #: tuples of floats, or dicts name -> float
+    internal_state: Tuple[str, ...] = ()
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._values: Dict[str, float] = {}
+        self._units: Dict[str, str] = {}
+        self._inputs: List[str] = []
+        self._parameters: List[str] = []
+        self._output_deps: Dict[str, Tuple[str, ...]] = {}
+        self._initial_deps: Dict[str, Tuple[str, ...]] = {}
+        self._failure_key: Optional[str] = None   # cause of the failure logged last (logged once)
+        self._config_error: Optional[str] = None  # parameters the model cannot use: never step
+        self._last_out: Dict[str, float] = {}     # last good value of each output (0 before the first one)
+
+    # -- declaring variables ------------------------------------------------------------------------------------
+    def _store(self, name: str, unit: str) -> None:
+        if name in self._values:
+            raise RuntimeError(f"variable {name!r} declared twice")
+        if unit not in UNITS:
+            raise RuntimeError(f"unit {unit!r} of {name!r} is not in fmu_support.UNITS")
+        self._units[name] = unit
+
+    def parameter(self, name: str, start, unit: str, description: str, integer: bool = False) -> None:
+        """A fixed parameter (read at ``exitInitializationMode``)."""
+        self._store(name, unit)
+        self._values[name] = int(start) if integer else float(start)
+        self._parameters.append(name)
+        kind = Integer if integer else Real
+        self.register_variable(kind(
+            name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed, initial=Fmi2Initial.exact,
+            description=description, getter=lambda: self._values[name],
+            setter=lambda v: self._set_value(name, v)))
+
+    def input(self, name: str, start: float, unit: str, description: str) -> None:
+        """A continuous Real input, held constant over each step; setting it calls :meth:`inputs_changed`."""
+        self._store(name, unit)
+        self._values[name] = float(start)
+        self._inputs.append(name)
+        self.register_variable(Real(
+            name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+            description=description, getter=lambda: self._values[name],
+            setter=lambda v: self._set_value(name, v)))
+
+    def output(self, name: str, getter: Callable[[], float], unit: str, description: str,
+               depends: Sequence[str] = (), initial_depends: Optional[Sequence[str]] = None,
+               discrete: bool = False) -> None:
+        """A continuous Real output; ``depends``: inputs it depends on directly (feedthrough);
+        ``initial_depends``: inputs and parameters its value after initialization depends on (default: all);
+        ``discrete``: piecewise constant (a 0/1 flag)."""
+        self._store(name, unit)
+        self._output_deps[name] = tuple(depends)
+        if initial_depends is not None:
+            self._initial_deps[name] = tuple(initial_depends)
+        self._last_out[name] = 0.0
+        self.register_variable(Real(
+            name, causality=Fmi2Causality.output, initial=Fmi2Initial.calculated, description=description,
+            variability=Fmi2Variability.discrete if discrete else Fmi2Variability.continuous,
+            getter=lambda: self._get_output(name, getter)))
+
+    def _get_output(self, name: str, getter: Callable[[], float]) -> float:
+        """Value of an output; on failure or a non-finite value: log once, return its last good value."""
+        if self._config_error is not None:  # already logged; the model was never configured
+            return self._last_out[name]
+        try:
+            value = float(getter())
+            if not math.isfinite(value):
+                raise ValueError(f"output {name} = {value!r} is not finite")
+        except Exception as exc:  # noqa: BLE001 - a getter must never raise (fmi2Fatal)
+            message = self._describe(exc)
+            self.fail(message.split(" = ")[0], f"{message}; the outputs keep their last values")
+            return self._last_out[name]
+        self._last_out[name] = value
+        return value
+
+    def _set_value(self, name: str, value) -> None:
+        self._values[name] = value
+        if name in self._inputs:
+            self.inputs_changed()
+
+    def value(self, name: str):
+        return self._values[name]
+
+    def values(self, names: Iterable[str]) -> Tuple[float, ...]:
+        return tuple(self._values[n] for n in names)
+
+    # -- hooks for the shells -----------------------------------------------------------------------------------
+    def inputs_changed(self) -> None:
+        """Called after every input set (direct-feedthrough shells invalidate their cached outputs)."""
+
+    def configure(self) -> None:
+        """Build the model from the parameters; raise a core error (naming the parameter) if unusable."""
+
+    def step(self, current_time: float, step_size: float) -> Optional[str]:
+        """Advance one communication step; return None on success or a failure message (state unchanged)."""
+        raise NotImplementedError
+
+    # -- FMI callbacks (never raise) ----------------------------------------------------------------------------
+    def exit_initialization_mode(self):
+        try:
+            bad = first_non_finite((n, float(self._values[n])) for n in self._parameters)
+            if bad is not None:
+                raise ValueError(f"parameter {bad} is not finite")
+            self.configure()
+        except Exception as exc:  # noqa: BLE001 - an exception here would be fmi2Fatal with a repr
+            self._config_error = f"cannot initialize: {self._describe(exc)}; the FMU will not step"
+            self.fail("configuration", self._config_error)
+        return True
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        if self._config_error is not None:
+            return self.fail("configuration", self._config_error)
+        try:
+            message = self.step(current_time, step_size)
+        except Exception as exc:  # noqa: BLE001 - see module docstring
+            message = self._describe(exc)
+        if message is not None:
+            return self.fail(message.split(" = ")[0],
+                             f"doStep at t = {current_time:.6g} s (step {step_size:.6g} s): {message}; "
+                             f"state and outputs keep their last values")
+        self.clear_failure()
+        return True
+
+    @staticmethod
+    def _describe(exc: BaseException) -> str:
+        if isinstance(exc, EXPECTED_ERRORS):
+            return str(exc)
+        return f"internal error {type(exc).__name__}: {exc}"
+
+    def check_inputs(self) -> Optional[str]:
+        """Failure message if an input is NaN or infinite."""
+        bad = first_non_finite((n, self._values[n]) for n in self._inputs)
+        return None if bad is None else f"input {bad} is not finite"
+
+    def fail(self, key: str, message: str) -> bool:
+        """Log ``message`` with status fmi2Error unless the same cause (``key``) was logged last; return False."""
+        if key != self._failure_key:
+            self._failure_key = key
+            self.log(message, Fmi2Status.error)
+        return False
+
+    def clear_failure(self) -> None:
+        self._failure_key = None
+
+    # -- FMU state ----------------------------------------------------------------------------------------------
+    def _get_fmu_state(self):
+        internal = {}
+        for attr in self.internal_state:
+            value = getattr(self, attr)
+            internal[attr] = dict(value) if isinstance(value, dict) else value
+        return {"values": dict(self._values), "internal": internal, "last_out": dict(self._last_out),
+                "failure": [self._failure_key, self._config_error]}
+
+    def _set_fmu_state(self, state):
+        for name, value in state["values"].items():
+            self._values[name] = value
+        for attr, value in state["internal"].items():
+            if isinstance(value, list):  # JSON (serialized state) turns tuples into lists
+                value = tuple(value)
+            elif isinstance(value, dict):
+                value = dict(value)
+            setattr(self, attr, value)
+        self._last_out = dict(state["last_out"])
+        self._failure_key, self._config_error = state["failure"]
+        try:
+            self.restored()
+        except Exception as exc:  # noqa: BLE001 - never fmi2Fatal
+            self._config_error = f"cannot restore the FMU state: {self._describe(exc)}; the FMU will not step"
+            self.fail("configuration", self._config_error)
+
+    def restored(self) -> None:
+        """Called after an FMU state was set (rebuild objects derived from the parameters)."""
+
+    # -- modelDescription.xml -----------------------------------------------------------------------------------
+    def to_xml(self, model_options: Dict[str, str] = dict()) -> Element:
+        options = {"needsExecutionTool": False, "canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
+        options.update(model_options)
+        root = super().to_xml(options)
+        by_name = {v.name: v for v in self.vars.values()}
+        index = {v.name: str(i + 1) for i, v in enumerate(self.vars.values())}  # pythonfmu: index = vr + 1
+
+        units = Element("UnitDefinitions")
+        for unit in sorted(set(self._units.values())):
+            SubElement(SubElement(units, "Unit", name=unit), "BaseUnit",
+                       {k: str(e) for k, e in UNITS[unit].items()})
+        children = list(root)
+        position = [c.tag for c in children].index("CoSimulation") + 1
+        root.insert(position, units)
+
+        for sv in root.find("ModelVariables"):
+            if isinstance(by_name[sv.get("name")], Real):
+                sv.find("Real").set("unit", self._units[sv.get("name")])
+
+        root.remove(root.find("ModelStructure"))
+        structure = SubElement(root, "ModelStructure")
+        outputs = SubElement(structure, "Outputs")
+        for name, deps in self._output_deps.items():
+            SubElement(outputs, "Unknown", index=index[name],
+                       dependencies=" ".join(sorted((index[d] for d in deps), key=int)))
+        initial = SubElement(structure, "InitialUnknowns")
+        knowns = self._inputs + self._parameters
+        for name in self._output_deps:
+            deps = self._initial_deps.get(name, knowns)
+            SubElement(initial, "Unknown", index=index[name],
+                       dependencies=" ".join(sorted((index[d] for d in deps), key=int)))
+        return root
+
+
+#: unit and meaning of each hull-matrix entry at the CG (``COG_eq:B``), shared by the plant and the controller
+HULL_ENTRIES: Dict[str, Tuple[str, str]] = {
+    "m11": ("kg", "mass matrix M[1,1]: surge inertia incl. added mass"),
+    "m22": ("kg", "mass matrix M[2,2]: sway inertia incl. added mass"),
+    "m23": ("kg.m", "mass matrix M[2,3]: sway-yaw coupling"),
+    "m32": ("kg.m", "mass matrix M[3,2]: yaw-sway coupling"),
+    "m33": ("kg.m2", "mass matrix M[3,3]: yaw inertia incl. added inertia"),
+    "d11": ("N.s/m", "damping matrix D[1,1]: surge"),
+    "d22": ("N.s/m", "damping matrix D[2,2]: sway"),
+    "d23": ("N.s", "damping matrix D[2,3]: sway force per yaw rate"),
+    "d32": ("N.s", "damping matrix D[3,2]: yaw moment per sway velocity"),
+    "d33": ("N.m.s", "damping matrix D[3,3]: yaw"),
+    "b11": ("1", "actuator matrix B[1,1]: surge force per unit thrust"),
+    "b22": ("N/rad", "actuator matrix B[2,2]: sway force per rudder angle"),
+    "b32": ("N.m/rad", "actuator matrix B[3,2]: yaw moment per rudder angle"),
+}
+
+
+def declare_hull(fmu: VesselFmu, hull) -> None:
+    """Declare the 13 hull parameters of ``vessel.MATRIX_ENTRIES``, start values from ``hull`` (a ``Vessel``)."""
+    from .vessel import MATRIX_ENTRIES
+
+    for name in MATRIX_ENTRIES:
+        unit, description = HULL_ENTRIES[name]
+        fmu.parameter(name, getattr(hull, name), unit, description + " (at the CG)")
+
+
+def hull_from(fmu: VesselFmu):
+    """The ``Vessel`` of the current hull parameter values, validated (raises ``VesselError`` naming the entry)."""
+    from .vessel import MATRIX_ENTRIES, Vessel
+
+    return Vessel(**{name: fmu.value(name) for name in MATRIX_ENTRIES}).validate()

@@ -1,0 +1,113 @@
+"""Shared fixtures: the four FMUs built once per session, and a small fmpy harness that captures the FMU's log."""
+from __future__ import annotations
+
+import shutil
+from ctypes import byref
+from pathlib import Path
+from typing import Dict, List, Tuple
+
+import pytest
+
+FMU_KEYS = ("plant", "observer", "controller", "current")
+
+
+@pytest.fixture(scope="session")
+def built_fmus(tmp_path_factory) -> Dict[str, Path]:
+    """Build the four FMUs once per test session: 'plant'/'observer'/'controller'/'current' -> .fmu path."""
+    from vesselpf.build import build_fmus
+
+    fmus = build_fmus(tmp_path_factory.mktemp("fmus"))
+    assert tuple(fmus) == FMU_KEYS
+    return fmus
+
+
+class FmuHarness:
+    """One FMU instance through ``fmpy.fmi2.FMU2Slave`` with every log message captured in ``messages``.
+
+    ``messages``: list of (status, message); ``step`` returns the fmi2Status of doStep instead of raising.
+    """
+
+    def __init__(self, fmu_path: Path, instance_name: str = "instance"):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.fmi1 import calloc, free
+        from fmpy.logging import addLoggerProxy
+
+        self.model_description = read_model_description(str(fmu_path))
+        self.variables = {v.name: v for v in self.model_description.modelVariables}
+        self.unzipdir = extract(str(fmu_path))
+        self.messages: List[Tuple[int, str]] = []
+        self._callbacks = fmi2CallbackFunctions()  # kept alive as long as the instance
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(byref(self._callbacks))
+        self.fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self.unzipdir,
+                             modelIdentifier=self.model_description.coSimulation.modelIdentifier,
+                             instanceName=instance_name)
+        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)  # pythonfmu logs nothing otherwise
+        self.time = 0.0
+
+    def _log(self, env, instance, status, category, message):
+        self.messages.append((int(status), message.decode("utf-8")))
+
+    def vr(self, name: str) -> int:
+        return self.variables[name].valueReference
+
+    def set(self, **values) -> None:
+        for name, value in values.items():
+            if self.variables[name].type == "Integer":
+                self.fmu.setInteger([self.vr(name)], [int(value)])
+            else:
+                self.fmu.setReal([self.vr(name)], [float(value)])
+
+    def get(self, *names: str) -> List[float]:
+        return list(self.fmu.getReal([self.vr(n) for n in names]))
+
+    def initialize(self, **values) -> None:
+        """setupExperiment, enterInitializationMode, set ``values``, exitInitializationMode."""
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        self.set(**values)
+        self.fmu.exitInitializationMode()
+
+    def step(self, h: float) -> int:
+        """doStep from the current time; the fmi2Status (0 OK, 2 discard, ...); time advances only on OK."""
+        from fmpy.fmi1 import FMICallException
+
+        try:
+            self.fmu.doStep(currentCommunicationPoint=self.time, communicationStepSize=h)
+        except FMICallException as exc:
+            return exc.status
+        self.time += h
+        return 0
+
+    def errors(self) -> List[str]:
+        return [m for s, m in self.messages if s >= 3]
+
+    def outputs(self) -> List[str]:
+        return [v.name for v in self.model_description.modelVariables if v.causality == "output"]
+
+    def close(self) -> None:
+        if self.fmu is None:
+            return
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+        self.fmu = None
+        shutil.rmtree(self.unzipdir, ignore_errors=True)
+
+
+@pytest.fixture
+def open_fmu():
+    """Factory ``open_fmu(path) -> FmuHarness``; every harness is closed after the test."""
+    opened = []
+
+    def factory(path, instance_name="instance"):
+        harness = FmuHarness(path, instance_name)
+        opened.append(harness)
+        return harness
+
+    yield factory
+    for harness in opened:
+        harness.close()

@@ -1,0 +1,134 @@
+"""The built FMUs: valid modelDescription.xml, metadata, units, ModelStructure, bundled resources, build_all."""
+import sys
+import zipfile
+import xml.etree.ElementTree as ET
+
+import pytest
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+
+import vesselpf
+from vesselpf import build
+
+MODEL_IDS = {"plant": "VesselPlant", "observer": "CurrentObserver", "controller": "GuidanceController",
+             "current": "OceanCurrent"}
+
+#: output -> inputs it depends on (docs/fmu-interfaces.md: plant none, current on theta, ...)
+EXPECTED_DEPENDENCIES = {
+    "plant": {name: set() for name in ("x", "y", "psi", "u_r", "v_r", "r")},
+    "observer": {"x_hat": set(), "y_hat": set(), "Vx_hat": set(), "Vy_hat": set(),
+                 "dx_hat": {"x", "psi", "u_r", "v_r"}, "dy_hat": {"y", "psi", "u_r", "v_r"},
+                 "dVx_hat": {"x"}, "dVy_hat": {"y"}, "ddVx_known": {"x"}, "ddVy_known": {"y"}},
+    "current": {"V_x": {"theta"}, "V_y": {"theta"}, "switched": {"theta"}},
+}
+
+
+@pytest.mark.parametrize("key", MODEL_IDS)
+def test_validate_and_metadata(built_fmus, key):
+    path = built_fmus[key]
+    assert path.name == MODEL_IDS[key] + ".fmu"
+    assert validate_fmu(str(path)) == []
+    md = read_model_description(str(path))
+    assert md.coSimulation.modelIdentifier == MODEL_IDS[key]
+    assert md.version == vesselpf.__version__ and md.license == "MIT"
+    assert md.author and md.copyright and md.description
+    cs = md.coSimulation
+    assert cs.needsExecutionTool is False
+    assert cs.canGetAndSetFMUstate is True and cs.canSerializeFMUstate is True
+    assert float(md.defaultExperiment.stopTime) == 100.0 and float(md.defaultExperiment.stepSize) == 0.02
+    units = {u.name for u in md.unitDefinitions}
+    for v in md.modelVariables:
+        assert v.description, v.name
+        if v.type == "Real":
+            assert v.unit in units, v.name
+    # every output is an initial unknown (initial="calculated"), the standard's requirement
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
+    assert {u.variable.name for u in md.initialUnknowns} == {v.name for v in outputs}
+
+
+@pytest.mark.parametrize("key", ["plant", "observer", "current"])
+def test_output_dependencies(built_fmus, key):
+    md = read_model_description(str(built_fmus[key]))
+    deps = {u.variable.name: {d.name for d in u.dependencies} for u in md.outputs}
+    assert deps == EXPECTED_DEPENDENCIES[key]
+
+
+def test_interface_names_match_the_spec(built_fmus):
+    """Every variable name of docs/fmu-interfaces.md, with its causality."""
+    spec = {
+        "plant": {"input": "T_u T_r V_x V_y", "output": "x y psi u_r v_r r",
+                  "parameter": "m11 m22 m23 m32 m33 d11 d22 d23 d32 d33 b11 b22 b32 x0 y0 psi0 u0 v0 r0 max_substep"},
+        "observer": {"input": "x y psi u_r v_r", "parameter": "kx1 ky1 kx2 ky2",
+                     "output": "x_hat y_hat Vx_hat Vy_hat dx_hat dy_hat dVx_hat dVy_hat ddVx_known ddVy_known"},
+        "controller": {"input": "x y psi u_r v_r r Vx_hat Vy_hat dVx_hat dVy_hat ddVx_known ddVy_known",
+                       "output": "T_u T_r X Y N theta x_bp y_bp psi_d psi_tilde r_d r_tilde C_r g Delta tau_u tau_r "
+                                 "x_path y_path gamma_path kappa_path",
+                       "parameter": "u_rd k_u k1 k2 k_delta mu m11 m22 m23 m32 m33 d11 d22 d23 d32 d33 b11 b22 b32 "
+                                    "path sine_amplitude sine_half_wavelength sine_x_end theta0 max_substep"},
+        "current": {"input": "theta", "output": "V_x V_y switched", "parameter": "Vx1 Vy1 Vx2 Vy2 switch_theta"},
+    }
+    for key, kinds in spec.items():
+        md = read_model_description(str(built_fmus[key]))
+        got = {}
+        for v in md.modelVariables:
+            got.setdefault(v.causality, set()).add(v.name)
+        assert got == {c: set(names.split()) for c, names in kinds.items()}, key
+    md = read_model_description(str(built_fmus["controller"]))
+    assert {v.name: v.type for v in md.modelVariables}["path"] == "Integer"
+
+
+@pytest.mark.parametrize("key", MODEL_IDS)
+def test_bundled_resources(built_fmus, key):
+    """Only the hashed core (no derivation/, cli, ...) and one hashed script; no unit-less BaseUnit mistakes."""
+    with zipfile.ZipFile(built_fmus[key]) as z:
+        names = z.namelist()
+        module = z.read("resources/slavemodule.txt").decode().strip()
+        md = ET.fromstring(z.read("modelDescription.xml"))
+    resources = {n.split("/")[1] for n in names if n.startswith("resources/")} - {"pythonfmu", "slavemodule.txt"}
+    packages = {r for r in resources if r.startswith("vesselpf_core_")}
+    assert len(packages) == 1 and resources == packages | {module + ".py"}
+    package = packages.pop()
+    core = {n.split("/")[-1] for n in names if n.startswith(f"resources/{package}/")}
+    assert core == {f"{m}.py" for m in build.CORE_MODULES} | {"__init__.py"}
+    assert not any("derivation" in n or "cli.py" in n or "__pycache__" in n for n in names)
+    with zipfile.ZipFile(built_fmus[key]) as z:
+        script = z.read(f"resources/{module}.py").decode()
+    assert "from vesselpf." not in script and f"from {package}." in script
+    assert md.find("UnitDefinitions") is not None
+
+
+def test_same_core_hash_in_all_fmus_and_names_depend_on_sources(built_fmus, tmp_path):
+    hashes = set()
+    for path in built_fmus.values():
+        with zipfile.ZipFile(path) as z:
+            hashes |= {n.split("/")[1] for n in z.namelist() if n.startswith("resources/vesselpf_core_")}
+    assert len(hashes) == 1
+    core = build.core_bundle(build.default_root() / "src" / "vesselpf")
+    changed = dict(core, **{"vessel.py": core["vessel.py"] + "\n# changed\n"})
+    a = build.digest(*(f"{n}\n{s}" for n, s in sorted(core.items())))
+    b = build.digest(*(f"{n}\n{s}" for n, s in sorted(changed.items())))
+    assert a != b and hashes == {f"vesselpf_core_{a}"}
+
+
+def test_bundle_rejects_unbundled_imports(tmp_path):
+    pkg = tmp_path / "vesselpf"
+    pkg.mkdir()
+    src = build.default_root() / "src" / "vesselpf"
+    for m in build.CORE_MODULES:
+        (pkg / f"{m}.py").write_text((src / f"{m}.py").read_text())
+    (pkg / "__init__.py").write_text('__version__ = "9.9"\n')
+    assert "__version__ = '9.9'\n" in build.core_bundle(pkg)["__init__.py"]
+    (pkg / "paths.py").write_text((src / "paths.py").read_text() + "\nfrom .runner import x\n")
+    with pytest.raises(build.BuildError, match=r"paths\.py: line \d+ imports \.runner"):
+        build.core_bundle(pkg)
+    (pkg / "paths.py").write_text((src / "paths.py").read_text() + "\nimport numpy\n")
+    with pytest.raises(build.BuildError, match="imports numpy"):
+        build.core_bundle(pkg)
+
+
+def test_build_all_without_sspfiles_warns_and_returns_the_fmus(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "vesselpf.sspfiles", None)  # makes the import raise ImportError
+    paths = build.build_all(tmp_path / "dist", ssp=True)
+    assert [p.name for p in paths] == [m + ".fmu" for m in MODEL_IDS.values()]
+    assert all(p.is_file() for p in paths)
+    assert "warning" in capsys.readouterr().err

@@ -1,0 +1,146 @@
+"""GuidanceController FMU against Controller.evaluate / theta_rate; ModelStructure by perturbation; failures; state."""
+import math
+
+import numpy as np
+import pytest
+from fmpy import simulate_fmu
+
+from vesselpf.control import ControlError, Controller, ControllerGains
+from vesselpf.observer import Estimate
+from vesselpf.paths import make_path
+from vesselpf.vessel import SUPPLY_VESSEL, integrate
+
+MEAS = ["x", "y", "psi", "u_r", "v_r", "r"]
+EST = ["Vx_hat", "Vy_hat", "dVx_hat", "dVy_hat", "ddVx_known", "ddVy_known"]
+FIELDS = {"T_u": "T_u", "T_r": "T_r", "X": "X", "Y": "Y", "N": "N", "x_bp": "x_bp", "y_bp": "y_bp",
+          "psi_d": "psi_d", "psi_tilde": "psi_tilde", "r_d": "r_d", "r_tilde": "r_tilde", "C_r": "C_r", "g": "g",
+          "Delta": "delta", "tau_u": "tau_u", "tau_r": "tau_r"}
+PATH = {"x_path": "x", "y_path": "y", "gamma_path": "gamma", "kappa_path": "kappa"}
+GENERIC = dict(x=12.0, y=190.0, psi=1.3, u_r=3.0, v_r=0.3, r=0.01, Vx_hat=-0.2, Vy_hat=0.5, dVx_hat=0.01,
+               dVy_hat=-0.02, ddVx_known=0.003, ddVy_known=0.004)
+#: the core raises ControlError('C_r') here (searched once with the core; checked in the test)
+C_R_NEGATIVE = dict(x=-495.3, y=443.3, psi=2.3, u_r=9.7, v_r=-0.7, r=0.9, Vx_hat=3.4, Vy_hat=-2.2)
+
+
+def core_outputs(ctrl, theta, inputs):
+    nan = math.nan
+    est = Estimate(nan, nan, *(inputs[n] for n in EST[:2]), nan, nan, *(inputs[n] for n in EST[2:]))
+    out = ctrl.evaluate(theta, tuple(inputs[n] for n in MEAS), est)
+    values = {k: getattr(out, f) for k, f in FIELDS.items()}
+    values.update({k: getattr(out.path, f) for k, f in PATH.items()})
+    return values
+
+
+def test_standalone_defaults(built_fmus):
+    res = simulate_fmu(str(built_fmus["controller"]), stop_time=100.0, output_interval=0.5)
+    for name in res.dtype.names:
+        assert np.all(np.isfinite(res[name])), name
+    assert np.all(np.diff(res["theta"]) > 0)
+
+
+@pytest.mark.parametrize("path,params", [(1, {}), (1, dict(sine_amplitude=100.0, sine_half_wavelength=500.0)),
+                                         (2, dict(mu=500.0, k_delta=2.0))])
+def test_reproduces_the_core(built_fmus, open_fmu, path, params):
+    fmu = open_fmu(built_fmus["controller"])
+    fmu.initialize(path=path, theta0=150.0, max_substep=0.05, **params, **GENERIC)
+    sine = {k[5:]: v for k, v in params.items() if k.startswith("sine_")}
+    gains = ControllerGains(**{k: v for k, v in params.items() if not k.startswith("sine_")})
+    ctrl = Controller(SUPPLY_VESSEL, make_path(path, **sine), gains)
+    names = list(FIELDS) + list(PATH)
+    theta, inputs = 150.0, dict(GENERIC)
+    for h, new in ((0.02, {}), (0.3, dict(x=12.2, r=0.02)), (0.1, dict(Vy_hat=0.6))):
+        inputs.update(new)
+        fmu.set(**new)
+        want = core_outputs(ctrl, theta, inputs)
+        assert fmu.get(*names) == [want[n] for n in names]
+        assert fmu.get("theta") == [theta]
+        assert fmu.step(h) == 0
+        meas = tuple(inputs[n] for n in MEAS)
+        theta, = integrate(lambda s: (ctrl.theta_rate(s[0], meas, inputs["Vx_hat"], inputs["Vy_hat"]),),
+                           (theta,), h, 0.05)
+    assert fmu.get("theta") == [theta]
+    assert fmu.errors() == []
+
+
+def test_output_dependencies_match_the_control_law(built_fmus, open_fmu):
+    """Perturb each input: exactly the outputs whose declared dependencies list it change (lazy feedthrough)."""
+    fmu = open_fmu(built_fmus["controller"])
+    fmu.initialize(theta0=150.0, **GENERIC)
+    declared = {u.variable.name: {d.name for d in u.dependencies} for u in fmu.model_description.outputs}
+    outputs = list(declared)
+    ref = dict(zip(outputs, fmu.get(*outputs)))
+    for name in MEAS + EST:
+        fmu.set(**{name: GENERIC[name] * 1.01 + 1e-3})
+        now = dict(zip(outputs, fmu.get(*outputs)))
+        changed = {k for k in outputs if abs(now[k] - ref[k]) > 1e-9 * (abs(ref[k]) + 1e-6)}
+        assert changed == {k for k, deps in declared.items() if name in deps}, name
+        fmu.set(**{name: GENERIC[name]})
+    assert declared["theta"] == set() and declared["x_path"] == set()
+
+
+def _one_error(fmu, *words):
+    errors = fmu.errors()
+    assert len(errors) == 1, errors
+    assert all(w in errors[0] for w in words), (words, errors[0])
+    assert not any("Traceback" in m or "Fatal" in m for _, m in fmu.messages)
+
+
+@pytest.mark.parametrize("bad,words", [
+    (dict(Vy_hat=10.0), ["VN_hat", "g (COG-eq:psidgl) is undefined"]),
+    (C_R_NEGATIVE, ["C_r = -", "Condition 1"]),
+    (dict(r=math.nan), ["input r = nan"]),
+    (dict(ddVy_known=math.inf), ["input ddVy_known = inf"]),
+])
+def test_undefined_law_keeps_last_outputs_and_discards(built_fmus, open_fmu, bad, words):
+    if "C_r" in words[0]:
+        ctrl = Controller(SUPPLY_VESSEL, make_path(1), ControllerGains())
+        with pytest.raises(ControlError) as err:
+            core_outputs(ctrl, 0.0, dict(GENERIC, **bad))
+        assert err.value.variable == "C_r"
+    fmu = open_fmu(built_fmus["controller"])
+    fmu.initialize(**GENERIC)
+    outputs = fmu.outputs()
+    assert fmu.step(0.1) == 0
+    good = fmu.get(*outputs)
+    fmu.set(**bad)
+    assert fmu.get(*outputs) == good
+    assert fmu.step(0.1) == 2 and fmu.step(0.1) == 2
+    assert fmu.get(*outputs) == good
+    _one_error(fmu, *words)
+    fmu.set(**GENERIC)
+    assert fmu.step(0.1) == 0 and fmu.get("theta")[0] > good[outputs.index("theta")]
+
+
+@pytest.mark.parametrize("params,words", [
+    (dict(k1=0.0), ["k1 = 0.0"]), (dict(mu=math.nan), ["mu = nan"]), (dict(path=3), ["path code 3"]),
+    (dict(m33=-1.0), ["m33 = -1.0"]), (dict(max_substep=-0.1), ["max_substep = -0.1"]),
+    (dict(sine_half_wavelength=0.0), ["half_wavelength=0.0"]),
+])
+def test_bad_parameters(built_fmus, open_fmu, params, words):
+    fmu = open_fmu(built_fmus["controller"])
+    fmu.initialize(**params)
+    assert fmu.step(0.1) == 2
+    assert all(math.isfinite(v) for v in fmu.get(*fmu.outputs()))
+    _one_error(fmu, "cannot initialize", *words)
+
+
+def test_fmu_state_includes_theta_and_cache(built_fmus, open_fmu):
+    fmu = open_fmu(built_fmus["controller"])
+    fmu.initialize(theta0=20.0, **GENERIC)
+    outputs = fmu.outputs()
+    for _ in range(3):
+        assert fmu.step(0.5) == 0
+    saved = fmu.fmu.getFMUstate()
+    blob = fmu.fmu.serializeFMUstate(saved)
+    first = [fmu.get(*outputs)]
+    for _ in range(3):
+        assert fmu.step(0.5) == 0
+        first.append(fmu.get(*outputs))
+    fmu.set(x=500.0)
+    for state in (saved, fmu.fmu.deSerializeFMUstate(blob)):
+        fmu.fmu.setFMUstate(state)
+        again = [fmu.get(*outputs)]
+        for _ in range(3):
+            assert fmu.step(0.5) == 0
+            again.append(fmu.get(*outputs))
+        assert again == first
