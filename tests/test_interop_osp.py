@@ -1,0 +1,105 @@
+"""The sine case in the Open Simulation Platform's importers: libcosim (libcosimpy) and ecos (ecospy).
+
+Runs stop at 300 s (the transient is over by ~150 s). The system is the sine case with the native C hull swapped
+in: its outputs are defined in Initialization Mode, which libcosim needs to pass the initial pose to the observer
+(docs/interoperability.md); the same case with our VesselPlant is the strict-xfail test below until the plant does so.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "native"))
+import native_tools as nt  # noqa: E402
+
+from vesselpf import osp  # noqa: E402
+from vesselpf.cases import SINE  # noqa: E402
+
+pytest.importorskip("libcosimpy")
+pytestmark = pytest.mark.skipif(not nt.have_gcc(), reason="needs gcc to build the native hull")
+
+ROOT = Path(__file__).resolve().parents[1]
+STOP, STEP, EVERY = 300.0, SINE.step, 10.0
+RECORD = ["controller.x_bp", "controller.y_bp", "controller.theta", "observer.Vx_hat", "observer.Vy_hat"]
+
+
+@pytest.fixture(scope="module")
+def theirs(built_fmus, tmp_path_factory):
+    from vesselpf.swap import swap_hull
+
+    d = tmp_path_factory.mktemp("osp")
+    fmu = nt.hull_builder().build(d / "TheirHull.fmu", "TheirHull")
+    ours = {k: built_fmus[k] for k in ("observer", "controller", "current")}
+    return swap_hull(fmu, ROOT / "examples" / "native_hull" / "their_hull.toml", ROOT / "ssp" / "sine" / "vessel.ssv",
+                     d / "theirs.ssp", "sine", ours)
+
+
+@pytest.fixture(scope="module")
+def master_run(theirs):
+    from vesselpf.master import run
+
+    return run(theirs, stop=STOP, output_interval=EVERY)
+
+
+def _converged(tr):
+    assert tr.time[-1] == pytest.approx(STOP)
+    assert abs(tr.columns["controller.x_bp"][-1]) < 0.1 and abs(tr.columns["controller.y_bp"][-1]) < 0.1
+    assert abs(tr.columns["observer.Vx_hat"][-1] - SINE.current1[0]) < 1e-3
+    assert abs(tr.columns["observer.Vy_hat"][-1] - SINE.current1[1]) < 1e-3
+
+
+def test_libcosim_ssp_and_osp_config_agree_and_converge(theirs, master_run, tmp_path):
+    a = osp.run_libcosim(theirs, STEP, STOP, EVERY, RECORD)
+    xml = osp.write_osp_config(theirs, tmp_path / "osp")
+    assert "<Algorithm>fixedStep</Algorithm>" in xml.read_text()
+    b = osp.run_libcosim(xml, STEP, STOP, EVERY, RECORD)
+    _converged(a)
+    for k in RECORD:
+        assert a.columns[k] == b.columns[k], k  # the same system in two formats: the same run
+    # libcosim transfers values after the step: the thrust/rudder reach the hull one macro step later than in our
+    # master; the transient differs a little, the converged errors are of the same size
+    theta_ours = np.asarray(master_run.columns["controller.theta"][1:])
+    theta_cosim = np.asarray(a.columns["controller.theta"])
+    assert 0 < np.max(np.abs(theta_cosim - theta_ours)) < 0.01 * theta_ours[-1]
+    assert abs(abs(a.columns["controller.x_bp"][-1]) - abs(master_run.columns["controller.x_bp"][-1])) < 0.01
+
+
+def test_ecos_runs_the_swapped_sine(theirs, master_run):
+    pytest.importorskip("ecospy")  # needs Debian's libtbb12
+    tr = osp.run_ecos(theirs, STEP, STOP, EVERY, RECORD)
+    _converged(tr)
+    theta_ours = np.asarray(master_run.columns["controller.theta"][1:])
+    assert np.max(np.abs(np.asarray(tr.columns["controller.theta"]) - theta_ours)) < 0.01 * theta_ours[-1]
+
+
+def test_one_parameter_binding_per_component_reaches_libcosim(built_fmus, tmp_path):
+    """libcosim applies only a component's first binding: single_binding_ssp merges them (initial pose arrives)."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+
+    from vesselpf.sspfiles import pack_case_archives
+
+    sine = [p for p in pack_case_archives(tmp_path, built_fmus) if p.name == "sine.ssp"][0]
+    single = osp.single_binding_ssp(sine, tmp_path / "single.ssp")
+    x0 = SINE.initial_cg()[:2]
+    for path, applied in ((sine, False), (single, True)):
+        ex = CosimExecution.from_ssp_file(str(path), step_size=int(STEP * 1e9))
+        obs = CosimObserver.create_last_value()
+        ex.add_observer(obs)
+        plant = {i.name.decode(): i.index for i in ex.slave_infos()}["plant"]
+        refs = {v.name.decode(): v.reference for v in ex.slave_variables(plant)}
+        assert ex.step(1)
+        got = obs.last_real_values(plant, [refs["x0"], refs["y0"]])
+        assert (got == pytest.approx(list(x0))) is applied, (path.name, got)
+
+
+@pytest.mark.xfail(strict=True, reason="VesselPlant's outputs are not defined in Initialization Mode: libcosim "
+                                       "passes the pose (0, 0) to the observer, whose estimate starts 200 m off")
+def test_libcosim_runs_the_builtin_sine(built_fmus, tmp_path):
+    from vesselpf.sspfiles import pack_case_archives
+
+    sine = [p for p in pack_case_archives(tmp_path, built_fmus) if p.name == "sine.ssp"][0]
+    _converged(osp.run_libcosim(osp.single_binding_ssp(sine, tmp_path / "single.ssp"), STEP, STOP, EVERY, RECORD))
