@@ -96,8 +96,6 @@ def test_one_parameter_binding_per_component_reaches_libcosim(built_fmus, tmp_pa
         assert (got == pytest.approx(list(x0))) is applied, (path.name, got)
 
 
-@pytest.mark.xfail(strict=True, reason="VesselPlant's outputs are not defined in Initialization Mode: libcosim "
-                                       "passes the pose (0, 0) to the observer, whose estimate starts 200 m off")
 def test_libcosim_runs_the_builtin_sine(built_fmus, tmp_path):
     from vesselpf.sspfiles import pack_case_archives
 

@@ -90,6 +90,8 @@ class VesselFmu(Fmi2Slave):
         self._failure_key: Optional[str] = None   # cause of the failure logged last (logged once)
         self._config_error: Optional[str] = None  # parameters the model cannot use: never step
         self._last_out: Dict[str, float] = {}     # last good value of each output (0 before the first one)
+        self._in_init = True       # until exitInitializationMode: outputs follow the values set so far
+        self._configured = False   # configure() ran on the current parameters and inputs
 
     # -- declaring variables ------------------------------------------------------------------------------------
     def _store(self, name: str, unit: str) -> None:
@@ -140,6 +142,14 @@ class VesselFmu(Fmi2Slave):
         """Value of an output; on failure or a non-finite value: log once, return its last good value."""
         if self._config_error is not None:  # already logged; the model was never configured
             return self._last_out[name]
+        if self._in_init and not self._configured:
+            # Initialization Mode: importers such as libcosim read outputs before exitInitializationMode, so the
+            # outputs follow the parameters and inputs set so far (errors are logged at exitInitializationMode)
+            try:
+                self.configure()
+                self._configured = True
+            except Exception:  # noqa: BLE001 - incomplete settings during initialization are not an error yet
+                return self._last_out[name]
         try:
             value = float(getter())
             if not math.isfinite(value):
@@ -153,6 +163,8 @@ class VesselFmu(Fmi2Slave):
 
     def _set_value(self, name: str, value) -> None:
         self._values[name] = value
+        if self._in_init:
+            self._configured = False
         if name in self._inputs:
             self.inputs_changed()
 
@@ -175,6 +187,7 @@ class VesselFmu(Fmi2Slave):
 
     # -- FMI callbacks (never raise) ----------------------------------------------------------------------------
     def exit_initialization_mode(self):
+        self._in_init = False
         try:
             bad = first_non_finite((n, float(self._values[n])) for n in self._parameters)
             if bad is not None:

@@ -1,0 +1,262 @@
+"""One FMU instance (fmpy ``FMU2Slave``) whose every FMI call is checked and reported with component, call and time.
+
+The FMU's log messages of status warning or worse are kept (pythonfmu reports a Python exception only there) and
+quoted in the error. Get/set use preallocated ctypes arrays: the master calls them every macro step.
+"""
+from __future__ import annotations
+
+import collections
+import hashlib
+import zipfile
+from ctypes import byref
+from pathlib import Path
+from typing import Dict, List, Sequence
+
+from .errors import SimulationError, SystemStructureError
+from .graph import ModelInfo, model_info
+
+_STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
+
+
+#: instance name -> message buffer. fmpy's variadic-format logger proxy is process-global (the last registered
+#: Python logger receives every FMU's messages), so one shared logger routes by the instanceName argument.
+_LOG_SINKS: Dict[str, "collections.deque"] = {}
+_CALLBACKS = None
+#: FMUs whose instance was freed: their libraries stay loaded for the life of the process
+_LOADED: list = []
+
+
+def _shared_logger(env, instance, status, category, message):
+    if status < 1:
+        return
+    name = instance.decode("utf-8", "replace") if isinstance(instance, bytes) else str(instance)
+    text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
+    sink = _LOG_SINKS.get(name)
+    if sink is not None:
+        sink.append(f"[{_STATUS[status] if status < len(_STATUS) else status}] {text}")
+
+
+def _shared_callbacks():
+    """One fmi2CallbackFunctions for every instance (kept alive for the process)."""
+    global _CALLBACKS
+    if _CALLBACKS is None:
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                               fmi2CallbackLoggerTYPE)
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(_shared_logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(byref(cb))
+        except Exception:  # pragma: no cover - formatting proxy unavailable: raw messages
+            pass
+        _CALLBACKS = cb
+    return _CALLBACKS
+
+
+def _pin_host_pythonfmu() -> None:
+    """Import the installed pythonfmu before a pythonfmu FMU loads: otherwise the first FMU's bundled copy (in its
+    resources/, without the builder's binaries) becomes ``sys.modules['pythonfmu']`` for the whole process, and a
+    later FMU build in that process silently produces FMUs without binaries."""
+    try:
+        import pythonfmu.builder  # noqa: F401
+    except ImportError:  # pragma: no cover - not installed: the FMUs bring their own
+        pass
+
+
+class FMICallFailed(Exception):
+    """An FMI call returned discard/error/fatal (converted to :class:`SimulationError` by the master)."""
+
+    def __init__(self, component: str, call: str, time: float, detail: str):
+        super().__init__(f"component '{component}': {call} failed at t = {time:.6g} s: {detail}")
+        self.component, self.call, self.time = component, call, time
+
+
+class ComponentInstance:
+    """A loaded, instantiated FMU of one SSD component."""
+
+    def __init__(self, name: str, fmu_path: Path, unzip_root: Path):
+        from fmpy import extract, read_model_description
+
+        self.name = name
+        self.fmu_path = Path(fmu_path)
+        try:
+            self.md = read_model_description(str(self.fmu_path), validate=False)
+        except Exception as exc:
+            raise SystemStructureError(f"component '{name}': cannot read the model description of "
+                                       f"{self.fmu_path.name}: {exc}") from None
+        if self.md.fmiVersion != "2.0" or self.md.coSimulation is None:
+            raise SystemStructureError(f"component '{name}': {self.fmu_path.name} is not an FMI 2.0 co-simulation FMU")
+        self.info: ModelInfo = model_info(self.md)
+        self.sha256 = hashlib.sha256(self.fmu_path.read_bytes()).hexdigest()
+        self.unzip_dir = extract(str(self.fmu_path), unzipdir=str(Path(unzip_root) / name))
+        self.messages: collections.deque = collections.deque(maxlen=20)
+        self.fmu = None
+        self.time = 0.0
+
+    # -- lifecycle --------------------------------------------------------------------------------------------------
+    def instantiate(self) -> None:
+        from fmpy.fmi2 import FMU2Slave
+
+        _pin_host_pythonfmu()
+
+        _LOG_SINKS[self.name] = self.messages
+        self._callbacks = _shared_callbacks()
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
+        # loggingOn: pythonfmu passes its log (and Python exceptions) to the logger only when logging is on
+        self.call("fmi2Instantiate", self.fmu.instantiate, callbacks=self._callbacks, loggingOn=True)
+
+    def call(self, what: str, fn, *args, **kwargs):
+        """Run one FMI call; any failure becomes :class:`FMICallFailed` naming this component, the call and time."""
+        try:
+            return fn(*args, **kwargs)
+        except Exception as exc:
+            detail = str(exc)
+            if self.messages:
+                detail += " FMU log: " + " | ".join(self.messages)
+            raise FMICallFailed(self.name, what, self.time, detail) from None
+
+    def setup(self, start: float, stop: float) -> None:
+        self.time = start
+        self.call("fmi2SetupExperiment", self.fmu.setupExperiment, startTime=start, stopTime=stop)
+
+    def enter_initialization(self) -> None:
+        self.call("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)
+
+    def exit_initialization(self) -> None:
+        self.call("fmi2ExitInitializationMode", self.fmu.exitInitializationMode)
+
+    def do_step(self, t: float, h: float) -> None:
+        self.time = t
+        try:
+            self.fmu.fmi2DoStep(self.fmu.component, t, h, 1)
+        except Exception as exc:
+            detail = str(exc) + ((" FMU log: " + " | ".join(self.messages)) if self.messages else "")
+            raise FMICallFailed(self.name, "fmi2DoStep", t, detail) from None
+
+    def close(self) -> None:
+        if self.fmu is None:
+            return
+        fmu, self.fmu = self.fmu, None
+        try:
+            fmu.terminate()
+        except Exception:
+            pass
+        # pythonfmu FMUs: no fmi2FreeInstance. pythonfmu 0.7.0 frees C++ state that Python objects of the instance
+        # still reference, and a later garbage collection segfaults (reproduced in tests/test_master.py); the
+        # instance is leaked instead (one-shot runs). Other FMUs: fmi2FreeInstance, but no dlclose either (fmpy's
+        # freeInstance would also unload the library under objects that may still point into it).
+        if not str(self.md.generationTool or "").startswith("PythonFMU"):
+            try:
+                fmu.fmi2FreeInstance(fmu.component)
+            except Exception:
+                pass
+        _LOADED.append(fmu)
+
+    # -- values -----------------------------------------------------------------------------------------------------
+    def set_start(self, name: str, type_: str, text: str, origin: str) -> object:
+        """Apply one parameter value (from an SSV, inline binding or override); returns the value set."""
+        var = self.info.variables.get(name)
+        if var is None:
+            raise SystemStructureError(f"{origin}: parameter '{name}' is not a variable of component '{self.name}'")
+        if var.causality not in ("parameter", "input") or var.variability == "constant":
+            raise SystemStructureError(f"{origin}: '{self.name}.{name}' is {var.causality}/{var.variability}, "
+                                       f"not a settable parameter")
+        try:
+            if var.type == "Real":
+                if type_ not in ("Real", "Integer", None):
+                    raise ValueError(f"a {type_} value for a Real variable")
+                value = float(text)
+                self.call(f"fmi2SetReal({name})", self.fmu.setReal, [var.vr], [value])
+            elif var.type in ("Integer", "Enumeration"):
+                if type_ not in ("Integer", "Enumeration", None):
+                    raise ValueError(f"a {type_} value for an {var.type} variable")
+                value = int(text)
+                self.call(f"fmi2SetInteger({name})", self.fmu.setInteger, [var.vr], [value])
+            elif var.type == "Boolean":
+                value = str(text).strip().lower() in ("true", "1")
+                self.call(f"fmi2SetBoolean({name})", self.fmu.setBoolean, [var.vr], [value])
+            elif var.type == "String":
+                value = str(text)
+                self.call(f"fmi2SetString({name})", self.fmu.setString, [var.vr], [value])
+            else:
+                raise ValueError(f"unsupported variable type {var.type}")
+        except ValueError as exc:
+            raise SystemStructureError(f"{origin}: parameter '{self.name}.{name}' = {text!r}: {exc}") from None
+        return value
+
+    def real_getter(self, names: Sequence[str]):
+        """A fast ``get() -> ctypes array`` of the Real variables ``names``."""
+        from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+
+        n = len(names)
+        vrs = (fmi2ValueReference * n)(*[self.info.variables[v].vr for v in names])
+        values = (fmi2Real * n)()
+        fmu, comp = self.fmu, self.fmu.component
+
+        def get():
+            fmu.fmi2GetReal(comp, vrs, n, values)
+            return values
+
+        return get
+
+    def real_setter(self, names: Sequence[str]):
+        """A fast ``set(ctypes array)`` for the Real variables ``names`` and the array to fill."""
+        from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+
+        n = len(names)
+        vrs = (fmi2ValueReference * n)(*[self.info.variables[v].vr for v in names])
+        values = (fmi2Real * n)()
+        fmu, comp = self.fmu, self.fmu.component
+
+        def set_():
+            fmu.fmi2SetReal(comp, vrs, n, values)
+
+        return set_, values
+
+    def getter(self, names: Sequence[str]):
+        """``get() -> list of float`` for output variables of any numeric type (for recording)."""
+        groups: Dict[str, List[int]] = {}
+        for i, v in enumerate(names):
+            groups.setdefault(self.info.variables[v].type, []).append(i)
+        fns = []
+        for t, idx in groups.items():
+            vrs = [self.info.variables[names[i]].vr for i in idx]
+            if t == "Real":
+                f = self.fmu.getReal
+            elif t in ("Integer", "Enumeration"):
+                f = self.fmu.getInteger
+            elif t == "Boolean":
+                f = self.fmu.getBoolean
+            else:
+                continue
+            fns.append((f, vrs, idx, t))
+        out = [float("nan")] * len(names)
+
+        def get():
+            for f, vrs, idx, t in fns:
+                for i, v in zip(idx, f(vrs)):
+                    out[i] = float(v)
+            return out
+
+        return get
+
+    def identity(self) -> dict:
+        """modelIdentifier, version, guid, sha256 of the FMU (for the manifest)."""
+        return {"file": self.fmu_path.name, "modelIdentifier": self.md.coSimulation.modelIdentifier,
+                "modelName": self.md.modelName, "version": self.md.version, "guid": self.md.guid,
+                "generationTool": self.md.generationTool, "sha256": self.sha256}
+
+
+def write_fmu(data: bytes, dest: Path) -> Path:
+    """Write FMU bytes (from an archive) to ``dest`` and check it is a zip."""
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    dest.write_bytes(data)
+    if not zipfile.is_zipfile(dest):
+        raise SystemStructureError(f"{dest.name} is not an FMU (zip) file")
+    return dest

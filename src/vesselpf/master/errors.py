@@ -1,0 +1,18 @@
+"""Errors of the master: a bad system structure (before any step) and a failed run (carrying partial results)."""
+from __future__ import annotations
+
+
+class SystemStructureError(ValueError):
+    """The SSD, an SSV, an FMU or a connection cannot be used; the message names the file/element/variable."""
+
+
+class SimulationError(RuntimeError):
+    """A run stopped: ``component``, FMI ``call`` and simulation ``time`` are named; ``result`` holds what was recorded."""
+
+    def __init__(self, message: str, result=None, component: str | None = None, call: str | None = None,
+                 time: float | None = None):
+        super().__init__(message)
+        self.result = result
+        self.component = component
+        self.call = call
+        self.time = time

@@ -1,0 +1,194 @@
+"""``simulate`` (Python API) and ``vesselpf run``: run a case study or any .ssp/.ssd with the fmpy master.
+
+Outputs of ``vesselpf run`` (docs/master.md): ``results.csv`` (header row of names, second header row of units),
+``manifest.json`` (versions, FMU identities, applied parameters, experiment, wall time, complete flag; written
+atomically) and, unless ``--no-plots``, the PNG figures of :mod:`vesselpf.plots`. On failure the partial CSV and the
+manifest (complete = false, the error) are kept and the exit code is non-zero.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Dict, Optional
+
+from . import __version__
+from .cases import CASES
+from .master import SimulationError, SystemStructureError
+from .master.recording import Result
+from .master.simulation import Simulation
+
+CSV_NAME = "results.csv"
+MANIFEST_NAME = "manifest.json"
+
+
+def source_hash(root: Optional[Path] = None) -> str:
+    """sha256 over what goes into the built FMUs and archives: FMU scripts, bundled core modules, build and SSP
+    sources, and the checked-in ``ssp/`` files (the build cache key)."""
+    from .build import CORE_MODULES
+
+    root = Path(root) if root is not None else Path(__file__).resolve().parents[2]
+    pkg = root / "src" / "vesselpf"
+    files = sorted([*root.glob("fmus/*/*.py"), *root.glob("ssp/*/*.ss?"),
+                    *[pkg / f"{m}.py" for m in (*CORE_MODULES, "__init__", "build", "sspfiles")]])
+    h = hashlib.sha256()
+    for p in files:
+        h.update(p.relative_to(root).as_posix().encode())
+        h.update(b"\0")
+        h.update(p.read_bytes() if p.is_file() else b"<missing>")
+    return h.hexdigest()[:16]
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("VESSELPF_CACHE", Path.home() / ".cache" / "vesselpf"))
+
+
+def built_case(name: str) -> Path:
+    """The .ssp archive of a built-in case, built (``vesselpf.build.build_all``) once per source hash."""
+    from .build import build_all
+
+    dest = cache_dir() / source_hash()
+    ssp = dest / f"{name}.ssp"
+    if not ssp.is_file():
+        tmp = dest.with_name(dest.name + f".tmp{os.getpid()}")
+        build_all(tmp, ssp=True)
+        try:
+            os.replace(tmp, dest)
+        except OSError:  # another process built it meanwhile
+            import shutil
+
+            shutil.rmtree(tmp, ignore_errors=True)
+    if not ssp.is_file():
+        raise FileNotFoundError(f"building the FMUs did not produce {ssp}")
+    import zipfile
+
+    for fmu in sorted(dest.glob("*.fmu")):
+        with zipfile.ZipFile(fmu) as zf:
+            if not any(n.startswith("binaries/") for n in zf.namelist()):
+                raise FileNotFoundError(f"{fmu}: built without binaries/ (was pythonfmu imported from an FMU's "
+                                        f"resources/ in this process?); delete {dest} and rebuild")
+    return ssp
+
+
+def _resolve(system) -> tuple:
+    """(path to run, case or None, label)."""
+    if isinstance(system, str) and system in CASES:
+        return built_case(system), CASES[system], system
+    path = Path(system)
+    if not path.exists():
+        raise SystemStructureError(f"{system}: not a built-in case ({', '.join(CASES)}) nor an existing "
+                                   f".ssp/.ssd/folder")
+    return path, None, path.stem if path.suffix else path.name
+
+
+def simulate(system, step=None, stop=None, output_interval=None, out_dir=None, progress=False,
+             parameters: Optional[Dict[str, object]] = None) -> Result:
+    """Run ``system`` ('sine' | 'zigzag' | path to .ssp / .ssd / folder) and return its :class:`Result`.
+
+    Defaults: from :mod:`vesselpf.cases` for built-in names, from the SSD's DefaultExperiment otherwise.
+    ``out_dir``: also stream ``results.csv`` there. ``parameters``: '<component>.<variable>' -> value overrides.
+    Raises :class:`vesselpf.master.SimulationError` (``.result`` holds the partial results) if a call fails.
+    """
+    path, case, _ = _resolve(system)
+    sim = Simulation(path, parameters)
+    try:
+        if case is not None:
+            step = case.step if step is None else step
+            stop = case.stop_time if stop is None else stop
+            output_interval = case.output_interval if output_interval is None else output_interval
+        step = sim.spec.step if step is None else step
+        stop = sim.spec.stop_time if stop is None else stop
+        if step is None or stop is None:
+            raise SystemStructureError(f"{sim.spec.location}: give the {'step' if step is None else 'stop time'}: "
+                                       f"the SSD's DefaultExperiment has none")
+        output_interval = output_interval if output_interval is not None else (sim.spec.output_interval or step)
+    except Exception:
+        sim.close()
+        raise
+    csv_path = Path(out_dir) / CSV_NAME if out_dir is not None else None
+    bar = None
+    callback = None
+    if progress:
+        from tqdm import tqdm
+
+        t0 = sim.spec.start_time
+        bar = tqdm(total=float(stop) - t0, unit="s", desc=f"simulating {Path(str(system)).name}",
+                   bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s [{elapsed}<{remaining}]", mininterval=0.5)
+
+        def callback(t):
+            bar.update((t - t0) - bar.n)  # tqdm throttles the redraws (mininterval)
+    try:
+        return sim.run(step, stop, output_interval, csv_path, callback)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def versions() -> Dict[str, str]:
+    import fmpy
+    import numpy
+
+    try:
+        from importlib.metadata import version
+
+        pfmu = version("pythonfmu")
+    except Exception:  # pragma: no cover
+        pfmu = "unknown"
+    return {"vesselpf": __version__, "fmpy": getattr(fmpy, "__version__", "unknown"), "pythonfmu": pfmu,
+            "numpy": numpy.__version__, "python": sys.version.split()[0]}
+
+
+def manifest(result: Optional[Result], system: str, error: Optional[str] = None) -> dict:
+    """The manifest of one run (``result`` may be partial or None if nothing ran)."""
+    doc = {"system": system, "versions": versions(), "complete": bool(result is not None and result.complete),
+           "error": error if error is not None else (result.error if result is not None else None)}
+    if result is not None:
+        doc.update({"step": result.step, "stop": result.stop, "output_interval": result.output_interval,
+                    "wall_time_s": result.wall_time, "rows": int(len(result.time)),
+                    "last_time": float(result.time[-1]) if len(result.time) else None,
+                    "results": result.csv_path.name if result.csv_path else None,
+                    "fmus": result.fmus, "parameters": result.parameters})
+    return doc
+
+
+def write_json_atomic(path: Path, doc: dict) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    tmp.write_text(json.dumps(doc, indent=2, sort_keys=False) + "\n")
+    os.replace(tmp, path)
+    return path
+
+
+def run_command(args) -> int:
+    """``vesselpf run``: simulate, write results.csv + manifest.json (+ figures); non-zero exit on failure."""
+    label = str(args.system)
+    out = Path(args.out) if args.out else Path("results") / (Path(label).stem if label not in CASES else label)
+    out.mkdir(parents=True, exist_ok=True)
+    result, error, code = None, None, 0
+    try:
+        result = simulate(args.system, step=args.step, stop=args.stop, output_interval=args.output_interval,
+                          out_dir=out, progress=not args.quiet)
+    except SimulationError as exc:
+        result, error, code = exc.result, str(exc), 1
+    except (SystemStructureError, ValueError, FileNotFoundError) as exc:
+        error, code = str(exc), 2
+    write_json_atomic(out / MANIFEST_NAME, manifest(result, label, error))
+    if error:
+        print(f"error: {error}", file=sys.stderr)
+    if result is not None and len(result.time) > 1 and not args.no_plots:
+        from .plots import make_figures
+
+        case = CASES.get(label)
+        for p in make_figures(result, out, case):
+            if not args.quiet:
+                print(p)
+    if not args.quiet and result is not None:
+        print(out / CSV_NAME)
+        print(out / MANIFEST_NAME)
+        if result.wall_time is not None:
+            print(f"{len(result.time)} rows, wall time {result.wall_time:.1f} s, complete: {result.complete}")
+    return code

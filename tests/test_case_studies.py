@@ -1,0 +1,96 @@
+"""End-to-end case studies (paper section ``COG-sec:case``) on the four FMUs, full length, default macro step.
+
+Claims checked: the path-following errors x_b/p, y_b/p converge (Theorem 1), the current estimate converges to the
+true current (``COG-eq:obs``) and re-converges after the zig-zag's switch, u_r -> u_rd, v_r stays bounded and C_r stays
+bounded away from zero (Condition 1). The co-simulation holds every input over a macro step h (zero-order hold), so
+the errors settle at an O(h) residual instead of exactly zero; the bound used is the distance the vessel travels in
+one macro step, u_rd h (0.1 m at h = 0.02 s), against initial errors of ~160 m.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vesselpf.cases import SINE, ZIGZAG
+from vesselpf.runner import simulate
+
+LAST = 100.0  # [s] window at the end of the run in which the converged bounds are asserted
+
+
+@pytest.fixture(scope="module")
+def sine():
+    return simulate("sine")
+
+
+@pytest.fixture(scope="module")
+def zigzag():
+    return simulate("zigzag")
+
+
+def window(res, t0, t1=np.inf):
+    return (res.time >= t0) & (res.time <= t1)
+
+
+def assert_bounded(res, name, case):
+    """Bounded, not growing: finite everywhere and the last half of the run never exceeds the first half's peak."""
+    v = np.abs(res[name])
+    assert np.all(np.isfinite(v))
+    half = res.time >= case.stop_time / 2
+    assert v[half].max() <= v[~half].max()
+
+
+def report(name, **values):
+    print(f"\n[{name}] " + ", ".join(f"{k} = {v:.4g}" for k, v in values.items()))
+
+
+def test_sine_full_run(sine):
+    r, c = sine, SINE
+    assert r.complete and r.time[-1] == pytest.approx(c.stop_time)
+    assert r.step == c.step
+    end = window(r, c.stop_time - LAST)
+    xbp, ybp = np.abs(r["controller.x_bp"]), np.abs(r["controller.y_bp"])
+    ex = np.abs(r["observer.Vx_hat"] - r["current.V_x"])
+    ey = np.abs(r["observer.Vy_hat"] - r["current.V_y"])
+    report("sine", x_bp0=xbp[0], y_bp0=ybp[0], max_x_bp_last100=xbp[end].max(), max_y_bp_last100=ybp[end].max(),
+           max_current_error_last100=max(ex[end].max(), ey[end].max()),
+           max_u_err_last100=np.abs(r["plant.u_r"][end] - c.gains.u_rd).max(),
+           max_abs_v_r=np.abs(r["plant.v_r"]).max(), min_C_r=r["controller.C_r"].min(), wall_time=r.wall_time)
+    bound = c.gains.u_rd * c.step
+    assert xbp[0] > 100 and ybp[0] > 100
+    assert xbp[end].max() < bound and ybp[end].max() < bound
+    np.testing.assert_allclose(r["current.V_x"], c.current1[0])
+    assert ex[end].max() < 1e-3 and ey[end].max() < 1e-3
+    assert np.abs(r["plant.u_r"][end] - c.gains.u_rd).max() < 1e-2
+    assert_bounded(r, "plant.v_r", c)
+    assert r["controller.C_r"].min() > 0.1
+    assert np.all(np.isfinite(r["controller.theta"])) and np.all(np.diff(r["controller.theta"][end]) > 0)
+
+
+def test_zigzag_full_run(zigzag):
+    r, c = zigzag, ZIGZAG
+    assert r.complete and r.time[-1] == pytest.approx(c.stop_time)
+    switched = r["current.switched"] > 0.5
+    assert switched[-1] and not switched[0]
+    t_switch = r.time[np.argmax(switched)]
+    theta_at_switch = r["controller.theta"][np.argmax(switched)]
+    # the switch happens when theta reaches the corner (latched), within one output interval of travel
+    assert theta_at_switch >= c.switch_theta
+    assert theta_at_switch - c.switch_theta < 2 * c.gains.u_rd * c.output_interval
+    before = window(r, t_switch - 60.0, t_switch - c.output_interval)
+    end = window(r, c.stop_time - LAST)
+    e1 = np.hypot(r["observer.Vx_hat"] - c.current1[0], r["observer.Vy_hat"] - c.current1[1])
+    e2 = np.hypot(r["observer.Vx_hat"] - c.current2[0], r["observer.Vy_hat"] - c.current2[1])
+    xbp, ybp = np.abs(r["controller.x_bp"]), np.abs(r["controller.y_bp"])
+    report("zigzag", t_switch=t_switch, theta_end=r["controller.theta"][-1],
+           current_error_before_switch=e1[before].max(), peak_current_error_after_switch=e2[r.time >= t_switch].max(),
+           current_error_last100=e2[end].max(), max_x_bp_last100=xbp[end].max(), max_y_bp_last100=ybp[end].max(),
+           peak_y_bp_after_switch=ybp[r.time >= t_switch].max(),
+           max_abs_v_r=np.abs(r["plant.v_r"]).max(), min_C_r=r["controller.C_r"].min(), wall_time=r.wall_time)
+    assert e1[before].max() < 1e-3                     # converged to the first current before the switch
+    assert e2[r.time >= t_switch].max() > 0.3          # the switch is a real disturbance ...
+    assert e2[end].max() < 1e-3                        # ... and the estimate re-converges to the second current
+    bound = c.gains.u_rd * c.step
+    assert xbp[end].max() < bound and ybp[end].max() < bound
+    assert np.abs(r["plant.u_r"][end] - c.gains.u_rd).max() < 1e-2
+    assert_bounded(r, "plant.v_r", c)
+    assert r["controller.C_r"].min() > 0.1
