@@ -64,7 +64,7 @@ def test_interface_names_match_the_spec(built_fmus):
                        "output": "T_u T_r X Y N theta x_bp y_bp psi_d psi_tilde r_d r_tilde C_r g Delta tau_u tau_r "
                                  "x_path y_path gamma_path kappa_path",
                        "parameter": "u_rd k_u k1 k2 k_delta mu m11 m22 m23 m32 m33 d11 d22 d23 d32 d33 b11 b22 b32 "
-                                    "path sine_amplitude sine_half_wavelength sine_x_end theta0 max_substep"},
+                                    "path sine_amplitude sine_half_wavelength sine_x_end theta0 max_substep predict_pose"},
         "current": {"input": "theta", "output": "V_x V_y switched", "parameter": "Vx1 Vy1 Vx2 Vy2 switch_theta"},
     }
     for key, kinds in spec.items():

@@ -56,8 +56,7 @@ def test_reproduces_the_core(built_fmus, open_fmu, path, params):
         assert fmu.get("theta") == [theta]
         assert fmu.step(h) == 0
         meas = tuple(inputs[n] for n in MEAS)
-        theta, = integrate(lambda s: (ctrl.theta_rate(s[0], meas, inputs["Vx_hat"], inputs["Vy_hat"]),),
-                           (theta,), h, 0.05)
+        theta = ctrl.advance_theta(theta, meas, inputs["Vx_hat"], inputs["Vy_hat"], h, 0.05)
     assert fmu.get("theta") == [theta]
     assert fmu.errors() == []
 

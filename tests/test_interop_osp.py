@@ -2,7 +2,7 @@
 
 Runs stop at 300 s (the transient is over by ~150 s). The system is the sine case with the native C hull swapped
 in: its outputs are defined in Initialization Mode, which libcosim needs to pass the initial pose to the observer
-(docs/interoperability.md); the same case with our VesselPlant is the strict-xfail test below until the plant does so.
+(docs/interoperability.md), as are our VesselPlant's since it configures itself when its outputs are read then.
 """
 from __future__ import annotations
 
@@ -64,7 +64,11 @@ def test_libcosim_ssp_and_osp_config_agree_and_converge(theirs, master_run, tmp_
     theta_ours = np.asarray(master_run.columns["controller.theta"][1:])
     theta_cosim = np.asarray(a.columns["controller.theta"])
     assert 0 < np.max(np.abs(theta_cosim - theta_ours)) < 0.01 * theta_ours[-1]
-    assert abs(abs(a.columns["controller.x_bp"][-1]) - abs(master_run.columns["controller.x_bp"][-1])) < 0.01
+    # libcosim's controller sees the pose of one step earlier while its theta is current, so its along-track error
+    # reads about -h theta' (docs/interoperability.md); our master has no such lag and settles far below it
+    theta_rate = (theta_cosim[-1] - theta_cosim[-2]) / EVERY
+    assert abs(a.columns["controller.x_bp"][-1] + STEP * theta_rate) < 0.01 * STEP * theta_rate
+    assert abs(master_run.columns["controller.x_bp"][-1]) < 1e-3
 
 
 def test_ecos_runs_the_swapped_sine(theirs, master_run):

@@ -10,7 +10,7 @@ from vesselpf.control import Controller, ControllerGains
 from vesselpf.fmu_support import VesselFmu, declare_hull, hull_from
 from vesselpf.observer import Estimate
 from vesselpf.paths import SinePath, make_path
-from vesselpf.vessel import SUPPLY_VESSEL, integrate
+from vesselpf.vessel import SUPPLY_VESSEL
 
 MEAS = ("x", "y", "psi", "u_r", "v_r", "r")
 EST = ("Vx_hat", "Vy_hat", "dVx_hat", "dVy_hat", "ddVx_known", "ddVy_known")
@@ -81,6 +81,8 @@ class GuidanceController(VesselFmu):
             self.parameter(name, sine[arg].default, "m", f"sine path y = A sin(pi x / L): {arg}")
         self.parameter("theta0", 0.0, "m", "initial path variable (arc length)")
         self.parameter("max_substep", 0.01, "s", "longest RK4 substep of theta inside doStep")
+        self.parameter("predict_pose", 1, "1", "1: carry the measured pose along by the kinematics between samples "
+                       "while integrating theta; 0: hold it (docs/master.md)", integer=True)
         self._theta = 0.0
         self._out = None  # cached outputs for the current theta and inputs (None: to compute)
         self.controller = None
@@ -137,8 +139,8 @@ class GuidanceController(VesselFmu):
             return f"step size = {dt!r} must be positive"
         self.outputs()  # the law must be defined at the inputs the master used over this step (ControlError)
         meas, (Vx, Vy) = self.values(MEAS), self.values(("Vx_hat", "Vy_hat"))
-        rate = self.controller.theta_rate
-        theta, = integrate(lambda s: (rate(s[0], meas, Vx, Vy),), (self._theta,), dt, self.value("max_substep"))
+        theta = self.controller.advance_theta(self._theta, meas, Vx, Vy, dt, self.value("max_substep"),
+                                              predict=bool(self.value("predict_pose")))
         if not math.isfinite(theta):
             return f"theta = {theta!r} after the step is not finite (a smaller step may help)"
         self._theta = theta

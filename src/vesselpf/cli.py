@@ -53,6 +53,7 @@ def parser() -> argparse.ArgumentParser:
     c = sub.add_parser("check", help="print the paper's conditions computed from a case's parameters")
     c.add_argument("case", help="sine | zigzag")
     c.add_argument("--results", default=None, help="results CSV of a run, for min C_r (Condition 1)")
+    c.add_argument("--hull", default=None, help=".ssv with the hull matrices m11 ... b32 at the CG (your own hull)")
     c.set_defaults(func=_check)
 
     v = sub.add_parser("verify", help="compare the co-simulation with a monolithic solve_ivp of the same loop")
@@ -61,6 +62,10 @@ def parser() -> argparse.ArgumentParser:
     v.add_argument("--stop", type=float, default=None, help="stop time [s]")
     v.add_argument("--convergence", action="store_true", help="also run the macro-step convergence study")
     v.set_defaults(func=_verify)
+
+    from .swap import add_swap_parser
+
+    add_swap_parser(sub)
     return p
 
 

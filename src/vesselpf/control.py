@@ -13,7 +13,7 @@ from typing import NamedTuple
 from .guidance import current_in_path_frame, path_errors, theta_rate, wrap_angle
 from .observer import Estimate
 from .paths import Path, PathPoint
-from .vessel import PivotModel, Vessel, cg_to_point, generalized_force
+from .vessel import PivotModel, Vessel, cg_to_point, generalized_force, integrate
 from .yaw_terms import yaw_terms
 
 
@@ -87,6 +87,34 @@ class Controller:
         x_bp, _ = path_errors(x, y, p.x, p.y, p.gamma)
         VT, _ = current_in_path_frame(Vx_hat, Vy_hat, p.gamma)
         return theta_rate(u, v, psi, p.gamma, x_bp, VT, self.gains.k_delta)
+
+    def advance_theta(self, theta: float, meas_cg, Vx_hat: float, Vy_hat: float, dt: float, max_substep: float,
+                      predict: bool = True) -> float:
+        """theta after a communication step ``dt`` with the inputs held (RK4 substeps of ``COG-eq:teta``).
+
+        With ``predict`` the measured pose is carried along between samples by the known kinematics,
+        (x, y)' = R(psi) [u_r, v_r] + V_hat and psi' = r, at the held velocities. Without it the vessel seems to
+        stand still while the path point advances, which biases x_b/p by about -theta' dt / 2 (docs/master.md).
+        """
+        x0, y0, psi0, u, v, r = meas_cg
+
+        def rate(state):
+            tau, th = state
+            if not predict:
+                return (1.0, self.theta_rate(th, meas_cg, Vx_hat, Vy_hat))
+            psi = psi0 + r * tau
+            # closed-form integral of the kinematics at constant u_r, v_r, r and V_hat
+            if abs(r) > 1e-12:
+                sx = (math.sin(psi) - math.sin(psi0)) / r
+                cx = (math.cos(psi0) - math.cos(psi)) / r
+            else:
+                sx, cx = tau * math.cos(psi0), tau * math.sin(psi0)
+            x = x0 + u * sx - v * cx + Vx_hat * tau
+            y = y0 + u * cx + v * sx + Vy_hat * tau
+            return (1.0, self.theta_rate(th, (x, y, psi, u, v, r), Vx_hat, Vy_hat))
+
+        _, theta = integrate(rate, (0.0, theta), dt, max_substep)
+        return theta
 
     def evaluate(self, theta: float, meas_cg, est: Estimate) -> ControlOutput:
         """All outputs at one instant; ``meas_cg`` = (x, y, psi, u_r, v_r, r) at the CG.
