@@ -86,8 +86,10 @@ def test_one_parameter_binding_per_component_reaches_libcosim(built_fmus, tmp_pa
 
     from vesselpf.sspfiles import pack_case_archives
 
-    sine = [p for p in pack_case_archives(tmp_path, built_fmus) if p.name == "sine.ssp"][0]
-    single = osp.single_binding_ssp(sine, tmp_path / "single.ssp")
+    from vesselpf.sspfiles import pack_archive, repository_ssp_dir
+
+    sine = pack_archive(repository_ssp_dir() / "sine", built_fmus, tmp_path / "per_topic.ssp")  # ssp/sine as is
+    single = [p for p in pack_case_archives(tmp_path, built_fmus) if p.name == "sine.ssp"][0]  # as built
     x0 = SINE.initial_cg()[:2]
     for path, applied in ((sine, False), (single, True)):
         ex = CosimExecution.from_ssp_file(str(path), step_size=int(STEP * 1e9))
@@ -104,4 +106,4 @@ def test_libcosim_runs_the_builtin_sine(built_fmus, tmp_path):
     from vesselpf.sspfiles import pack_case_archives
 
     sine = [p for p in pack_case_archives(tmp_path, built_fmus) if p.name == "sine.ssp"][0]
-    _converged(osp.run_libcosim(osp.single_binding_ssp(sine, tmp_path / "single.ssp"), STEP, STOP, EVERY, RECORD))
+    _converged(osp.run_libcosim(sine, STEP, STOP, EVERY, RECORD))  # the archive exactly as `vesselpf build` writes it

@@ -80,18 +80,20 @@ def test_parameter_values_come_from_cases(case):
     assert spec.stop_time == c.stop_time and spec.step == c.step and spec.output_interval == c.output_interval
 
 
-def test_pack_case_archives(tmp_path):
-    fmus = {}
-    for key, (model, _) in sspfiles.COMPONENTS.items():
-        fmus[key] = tmp_path / f"{model}.fmu"
-        with zipfile.ZipFile(fmus[key], "w") as zf:
-            zf.writestr("modelDescription.xml", f"<fake model='{model}'/>")
-    out = sspfiles.pack_case_archives(tmp_path / "dist", fmus)
+def test_pack_case_archives(built_fmus, tmp_path):
+    """The archives carry the FMUs and one schema-valid parameter set per component, merged from ssp/<case>/."""
+    from vesselpf.master.ssd import read_system
+
+    out = sspfiles.pack_case_archives(tmp_path / "dist", built_fmus)
     assert [p.name for p in out] == [f"{c}.ssp" for c in CASES]
     for p in out:
         with zipfile.ZipFile(p) as zf:
             names = set(zf.namelist())
-            assert {"SystemStructure.ssd", "vessel.ssv", "gains.ssv", "path.ssv", "initial.ssv",
-                    "current.ssv"} <= names
             assert {f"resources/{m}.fmu" for m, _ in sspfiles.COMPONENTS.values()} <= names
-            assert zf.read("SystemStructure.ssd") == (REPO_SSP / p.stem / "SystemStructure.ssd").read_bytes()
+            assert {f"{c}.ssv" for c in sspfiles.COMPONENTS} <= names
+            sspfiles.validate(zf.read("SystemStructure.ssd"), "ssd", p.name)
+            for c in sspfiles.COMPONENTS:
+                sspfiles.validate(zf.read(f"{c}.ssv"), "ssv", f"{p.name}/{c}.ssv")
+        spec = read_system(p)
+        for comp in spec.components.values():
+            assert len(comp.bindings) == 1

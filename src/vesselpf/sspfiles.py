@@ -239,21 +239,27 @@ def pack_archive(folder: Path, fmus: Dict[str, Path], dest: Path) -> Path:
 def pack_case_archives(dest: Path, fmus: Dict[str, Path], source: Path | None = None) -> List[Path]:
     """Write ``dest/sine.ssp`` and ``dest/zigzag.ssp`` from the checked-in ``ssp/<case>/`` files and the FMUs.
 
+    The archives carry one ``<component>.ssv`` per component, merged from the per-topic files of ``ssp/<case>/``.
+
     ``fmus`` maps 'plant'/'observer'/'controller'/'current' (or model identifiers) to built .fmu files.
     ``source`` defaults to the repository's ``ssp/`` folder, falling back to a fresh generation if absent.
     """
     import tempfile
 
+    from .osp import single_binding_ssp
+
     source = repository_ssp_dir() if source is None else Path(source)
     out = []
     for name, case in CASES.items():
         folder = source / name
-        if (folder / "SystemStructure.ssd").is_file():
-            out.append(pack_archive(folder, fmus, Path(dest) / f"{name}.ssp"))
-        else:
-            with tempfile.TemporaryDirectory() as td:
-                write_case(case, Path(td))
-                out.append(pack_archive(Path(td), fmus, Path(dest) / f"{name}.ssp"))
+        with tempfile.TemporaryDirectory() as td:
+            if not (folder / "SystemStructure.ssd").is_file():
+                folder = Path(td) / "case"
+                write_case(case, folder)
+            editable = pack_archive(folder, fmus, Path(td) / f"{name}.ssp")
+            # one binding per component in the archive: libcosim applies only a component's first binding and ecos
+            # one parameter set (docs/interoperability.md); the editable per-topic files stay in ssp/<case>/
+            out.append(single_binding_ssp(editable, Path(dest) / f"{name}.ssp"))
     return out
 
 
