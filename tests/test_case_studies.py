@@ -2,9 +2,9 @@
 
 Claims checked: the path-following errors x_b/p, y_b/p converge (Theorem 1), the current estimate converges to the
 true current (``COG-eq:obs``) and re-converges after the zig-zag's switch, u_r -> u_rd, v_r stays bounded and C_r stays
-bounded away from zero (Condition 1). The co-simulation holds every input over a macro step h (zero-order hold), so
-the errors settle at an O(h) residual instead of exactly zero; the bound used is the distance the vessel travels in
-one macro step, u_rd h (0.1 m at h = 0.02 s), against initial errors of ~160 m.
+bounded away from zero (Condition 1). The co-simulation holds thrust and rudder over each macro step (zero-order
+hold), so the errors settle at a small residual instead of exactly zero: measured 1.3e-5 m (x_b/p) and 9.6e-5 m
+(y_b/p) on the sine at h = 0.02 s; the asserted bound is 1 mm over the last 100 s, against initial errors of ~160 m.
 """
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from vesselpf.cases import SINE, ZIGZAG
 from vesselpf.runner import simulate
 
 LAST = 100.0  # [s] window at the end of the run in which the converged bounds are asserted
+SETTLED = 1e-3  # [m] bound on |x_b/p|, |y_b/p| over that window (measured ~1e-4 m, see the module docstring)
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +56,7 @@ def test_sine_full_run(sine):
            max_current_error_last100=max(ex[end].max(), ey[end].max()),
            max_u_err_last100=np.abs(r["plant.u_r"][end] - c.gains.u_rd).max(),
            max_abs_v_r=np.abs(r["plant.v_r"]).max(), min_C_r=r["controller.C_r"].min(), wall_time=r.wall_time)
-    bound = c.gains.u_rd * c.step
+    bound = SETTLED
     assert xbp[0] > 100 and ybp[0] > 100
     assert xbp[end].max() < bound and ybp[end].max() < bound
     np.testing.assert_allclose(r["current.V_x"], c.current1[0])
@@ -89,7 +90,7 @@ def test_zigzag_full_run(zigzag):
     assert e1[before].max() < 1e-3                     # converged to the first current before the switch
     assert e2[r.time >= t_switch].max() > 0.3          # the switch is a real disturbance ...
     assert e2[end].max() < 1e-3                        # ... and the estimate re-converges to the second current
-    bound = c.gains.u_rd * c.step
+    bound = SETTLED
     assert xbp[end].max() < bound and ybp[end].max() < bound
     assert np.abs(r["plant.u_r"][end] - c.gains.u_rd).max() < 1e-2
     assert_bounded(r, "plant.v_r", c)
