@@ -111,3 +111,25 @@ def open_fmu():
     yield factory
     for harness in opened:
         harness.close()
+
+
+# -- process exit ------------------------------------------------------------------------------------------------
+# pythonfmu 0.7.0 instances can corrupt the heap; the damage then shows at interpreter teardown as an abort
+# ("corrupted double-linked list", rc 134) after every test has passed (docs/master.md). Once pytest has written
+# its summary, leave without the teardown, keeping pytest's exit status.
+_EXIT_STATUS = {}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _EXIT_STATUS["status"] = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    if "status" in _EXIT_STATUS and not hasattr(config, "workerinput"):
+        import os
+        import sys
+
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_EXIT_STATUS["status"])

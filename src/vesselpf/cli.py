@@ -48,6 +48,8 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default=None, help="output folder (default: results/<name>)")
     r.add_argument("--no-plots", action="store_true", help="do not draw the figures")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--timeout", type=float, default=None,
+                   help="wall-clock limit of the run [s]: stop, keep the partial results (docs/reliability.md)")
     r.set_defaults(func=_run)
 
     c = sub.add_parser("check", help="print the paper's conditions computed from a case's parameters")
@@ -74,5 +76,19 @@ def main(argv=None) -> int:
     return args.func(args)
 
 
+def console_main() -> None:
+    """Entry point of the ``vesselpf`` command: :func:`main`, then leave without interpreter teardown.
+
+    pythonfmu 0.7.0 instances can corrupt the heap, which may abort the interpreter at teardown after a complete
+    run (docs/master.md); everything is written and flushed by then, so exit with main's status directly.
+    """
+    import os
+
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(int(code or 0))
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console_main()

@@ -85,11 +85,12 @@ def _resolve(system) -> tuple:
 
 
 def simulate(system, step=None, stop=None, output_interval=None, out_dir=None, progress=False,
-             parameters: Optional[Dict[str, object]] = None) -> Result:
+             parameters: Optional[Dict[str, object]] = None, timeout: Optional[float] = None) -> Result:
     """Run ``system`` ('sine' | 'zigzag' | path to .ssp / .ssd / folder) and return its :class:`Result`.
 
     Defaults: from :mod:`vesselpf.cases` for built-in names, from the SSD's DefaultExperiment otherwise.
     ``out_dir``: also stream ``results.csv`` there. ``parameters``: '<component>.<variable>' -> value overrides.
+    ``timeout``: wall-clock limit [s] of the run (docs/reliability.md).
     Raises :class:`vesselpf.master.SimulationError` (``.result`` holds the partial results) if a call fails.
     """
     path, case, _ = _resolve(system)
@@ -121,7 +122,7 @@ def simulate(system, step=None, stop=None, output_interval=None, out_dir=None, p
         def callback(t):
             bar.update((t - t0) - bar.n)  # tqdm throttles the redraws (mininterval)
     try:
-        return sim.run(step, stop, output_interval, csv_path, callback)
+        return sim.run(step, stop, output_interval, csv_path, callback, timeout=timeout)
     finally:
         if bar is not None:
             bar.close()
@@ -141,10 +142,81 @@ def versions() -> Dict[str, str]:
             "numpy": numpy.__version__, "python": sys.version.split()[0]}
 
 
-def manifest(result: Optional[Result], system: str, error: Optional[str] = None) -> dict:
+#: a run whose min C_r falls below this warns that Condition 1 (C_r > 0) is close to failing (C_r ~ 0.43 on the
+#: case studies; at C_r <= 0 the controller cannot evaluate and the run stops)
+C_R_WARN = 0.1
+
+#: FMU parameter names -> fields of the case that `evaluate_conditions` reads (overrides of built-in cases)
+_CURRENT_FIELDS = {"Vx1": ("current1", 0), "Vy1": ("current1", 1), "Vx2": ("current2", 0), "Vy2": ("current2", 1)}
+
+
+def case_with_parameters(case, parameters: Optional[Dict[str, object]]):
+    """``case`` with the hull, gain and current overrides of ``parameters`` ('<component>.<variable>') applied."""
+    import dataclasses
+
+    hull, gains = dataclasses.asdict(case.hull), dataclasses.asdict(case.gains)
+    cur = {"current1": list(case.current1), "current2": list(case.current2)}
+    switch = case.switch_theta
+    for key, value in (parameters or {}).items():
+        var = str(key).partition(".")[2]
+        if var in hull:
+            hull[var] = float(value)
+        elif var in gains:
+            gains[var] = float(value)
+        elif var in _CURRENT_FIELDS:
+            name, i = _CURRENT_FIELDS[var]
+            cur[name][i] = float(value)
+        elif var == "switch_theta":
+            switch = float(value)
+    return case.with_(hull=type(case.hull)(**hull), gains=type(case.gains)(**gains),
+                      current1=tuple(cur["current1"]), current2=tuple(cur["current2"]), switch_theta=switch)
+
+
+def assumption_warnings(case, parameters: Optional[Dict[str, object]] = None) -> Dict[str, str]:
+    """The paper's assumptions and lemma conditions that ``case`` (with overrides) violates: name -> numbers
+    (``vesselpf.conditions.evaluate_conditions``). A case the conditions cannot be evaluated for gives one warning."""
+    from .conditions import evaluate_conditions
+
+    try:
+        return dict(evaluate_conditions(case_with_parameters(case, parameters)).warnings)
+    except Exception as exc:  # e.g. a singular hull: the run itself will report the FMU's error
+        return {"conditions": f"cannot evaluate the paper's conditions: {type(exc).__name__}: {exc}"}
+
+
+def c_r_warning(result: Optional[Result], threshold: float = C_R_WARN) -> Optional[str]:
+    """A warning if a recorded ``<component>.C_r`` column falls below ``threshold`` (Condition 1: C_r > 0)."""
+    if result is None or not len(result.time):
+        return None
+    for name, col in result.columns.items():
+        if name.endswith(".C_r") and len(col):
+            i = int(col.argmin())
+            if not col[i] > threshold:
+                return (f"C_r approaches zero: min {name} = {col[i]:.6g} at t = {result.time[i]:.6g} s is not above "
+                        f"{threshold:g} (the yaw-rate reference needs C_r > 0; the controller stops at C_r <= 0)")
+    return None
+
+
+def file_sha256(path) -> Optional[str]:
+    """sha256 of a system file (.ssp, or the folder's SystemStructure.ssd and .ssv files) for the manifest."""
+    path = Path(path)
+    h = hashlib.sha256()
+    if path.is_file():
+        h.update(path.read_bytes())
+    elif path.is_dir():
+        for p in sorted([*path.glob("*.ssd"), *path.glob("*.ssv")]):
+            h.update(p.name.encode() + b"\0" + p.read_bytes())
+    else:
+        return None
+    return h.hexdigest()
+
+
+def manifest(result: Optional[Result], system: str, error: Optional[str] = None,
+             warnings: Optional[Dict[str, str]] = None, extra: Optional[dict] = None) -> dict:
     """The manifest of one run (``result`` may be partial or None if nothing ran)."""
     doc = {"system": system, "versions": versions(), "complete": bool(result is not None and result.complete),
-           "error": error if error is not None else (result.error if result is not None else None)}
+           "error": error if error is not None else (result.error if result is not None else None),
+           "warnings": dict(warnings or {})}
+    doc.update(extra or {})
     if result is not None:
         doc.update({"step": result.step, "stop": result.stop, "output_interval": result.output_interval,
                     "wall_time_s": result.wall_time, "rows": int(len(result.time)),
@@ -169,14 +241,28 @@ def run_command(args) -> int:
     out = Path(args.out) if args.out else Path("results") / (Path(label).stem if label not in CASES else label)
     out.mkdir(parents=True, exist_ok=True)
     result, error, code = None, None, 0
+    timeout = getattr(args, "timeout", None)
+    warnings: Dict[str, str] = {}
+    if label in CASES:  # the paper's assumptions for the case's own parameters, before the run
+        warnings.update(assumption_warnings(CASES[label]))
+        for name, msg in warnings.items():
+            print(f"warning [{name}]: {msg}", file=sys.stderr)
     try:
         result = simulate(args.system, step=args.step, stop=args.stop, output_interval=args.output_interval,
-                          out_dir=out, progress=not args.quiet)
+                          out_dir=out, progress=not args.quiet, timeout=timeout)
     except SimulationError as exc:
         result, error, code = exc.result, str(exc), 1
     except (SystemStructureError, ValueError, FileNotFoundError) as exc:
         error, code = str(exc), 2
-    write_json_atomic(out / MANIFEST_NAME, manifest(result, label, error))
+    cr = c_r_warning(result)
+    if cr is not None:
+        warnings["Condition 1"] = cr
+        print(f"warning [Condition 1]: {cr}", file=sys.stderr)
+    path = Path(label)
+    if label in CASES and code != 2:
+        path = cache_dir() / source_hash() / f"{label}.ssp"  # the archive simulate() ran
+    extra = {"timeout_s": timeout, "system_file": str(path), "system_sha256": file_sha256(path)}
+    write_json_atomic(out / MANIFEST_NAME, manifest(result, label, error, warnings, extra))
     if error:
         print(f"error: {error}", file=sys.stderr)
     if result is not None and len(result.time) > 1 and not args.no_plots:

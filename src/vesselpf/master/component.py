@@ -92,11 +92,25 @@ class ComponentInstance:
         if self.md.fmiVersion != "2.0" or self.md.coSimulation is None:
             raise SystemStructureError(f"component '{name}': {self.fmu_path.name} is not an FMI 2.0 co-simulation FMU")
         self.info: ModelInfo = model_info(self.md)
+        self._check_binary()
         self.sha256 = hashlib.sha256(self.fmu_path.read_bytes()).hexdigest()
         self.unzip_dir = extract(str(self.fmu_path), unzipdir=str(Path(unzip_root) / name))
         self.messages: collections.deque = collections.deque(maxlen=20)
         self.fmu = None
         self.time = 0.0
+
+    def _check_binary(self) -> None:
+        """The FMU has a co-simulation binary for this platform (else instantiation would fail mid-run)."""
+        from fmpy import platform, sharedLibraryExtension
+
+        mid = self.md.coSimulation.modelIdentifier
+        expected = f"binaries/{platform}/{mid}{sharedLibraryExtension}"
+        with zipfile.ZipFile(self.fmu_path) as zf:
+            names = zf.namelist()
+        if expected not in names:
+            have = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
+            raise SystemStructureError(f"component '{self.name}': {self.fmu_path.name} has no {expected} (binaries "
+                                       f"for: {', '.join(have) if have else 'none'}); it cannot run on {platform}")
 
     # -- lifecycle --------------------------------------------------------------------------------------------------
     def instantiate(self) -> None:
@@ -110,6 +124,8 @@ class ComponentInstance:
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
         # loggingOn: pythonfmu passes its log (and Python exceptions) to the logger only when logging is on
         self.call("fmi2Instantiate", self.fmu.instantiate, callbacks=self._callbacks, loggingOn=True)
+        self._component = self.fmu.component
+        self._do_step = self.fmu._functions["fmi2DoStep"]
 
     def call(self, what: str, fn, *args, **kwargs):
         """Run one FMI call; any failure becomes :class:`FMICallFailed` naming this component, the call and time."""
@@ -133,11 +149,12 @@ class ComponentInstance:
 
     def do_step(self, t: float, h: float) -> None:
         self.time = t
-        try:
-            self.fmu.fmi2DoStep(self.fmu.component, t, h, 1)
-        except Exception as exc:
-            detail = str(exc) + ((" FMU log: " + " | ".join(self.messages)) if self.messages else "")
-            raise FMICallFailed(self.name, "fmi2DoStep", t, detail) from None
+        # the library function itself (fmpy's wrapper adds two Python calls per step); status > warning fails
+        status = self._do_step(self._component, t, h, 1)
+        if status > 1:
+            detail = (f"fmi2DoStep failed with status {status} ({_STATUS[status] if status < len(_STATUS) else '?'})"
+                      + ((" FMU log: " + " | ".join(self.messages)) if self.messages else ""))
+            raise FMICallFailed(self.name, "fmi2DoStep", t, detail)
 
     def close(self) -> None:
         if self.fmu is None:
@@ -197,10 +214,12 @@ class ComponentInstance:
         n = len(names)
         vrs = (fmi2ValueReference * n)(*[self.info.variables[v].vr for v in names])
         values = (fmi2Real * n)()
-        fmu, comp = self.fmu, self.fmu.component
+        fn, comp = self.fmu._functions["fmi2GetReal"], self.fmu.component
 
         def get():
-            fmu.fmi2GetReal(comp, vrs, n, values)
+            status = fn(comp, vrs, n, values)
+            if status > 1:
+                raise RuntimeError(f"fmi2GetReal returned status {status} ({_STATUS[min(status, 5)]})")
             return values
 
         return get
@@ -212,10 +231,12 @@ class ComponentInstance:
         n = len(names)
         vrs = (fmi2ValueReference * n)(*[self.info.variables[v].vr for v in names])
         values = (fmi2Real * n)()
-        fmu, comp = self.fmu, self.fmu.component
+        fn, comp = self.fmu._functions["fmi2SetReal"], self.fmu.component
 
         def set_():
-            fmu.fmi2SetReal(comp, vrs, n, values)
+            status = fn(comp, vrs, n, values)
+            if status > 1:
+                raise RuntimeError(f"fmi2SetReal returned status {status} ({_STATUS[min(status, 5)]})")
 
         return set_, values
 
@@ -253,10 +274,21 @@ class ComponentInstance:
                 "generationTool": self.md.generationTool, "sha256": self.sha256}
 
 
-def write_fmu(data: bytes, dest: Path) -> Path:
-    """Write FMU bytes (from an archive) to ``dest`` and check it is a zip."""
+def write_fmu(data: bytes, dest: Path, component: str = "") -> Path:
+    """Write FMU bytes (from an archive) to ``dest`` and check it is a readable zip with a modelDescription.xml."""
     dest.parent.mkdir(parents=True, exist_ok=True)
     dest.write_bytes(data)
+    who = f"component '{component}': " if component else ""
     if not zipfile.is_zipfile(dest):
-        raise SystemStructureError(f"{dest.name} is not an FMU (zip) file")
+        raise SystemStructureError(f"{who}{dest.name} is not an FMU (zip) file")
+    try:
+        with zipfile.ZipFile(dest) as zf:
+            bad = zf.testzip()
+            has_md = "modelDescription.xml" in zf.namelist()
+    except (zipfile.BadZipFile, OSError, EOFError, NotImplementedError) as exc:
+        raise SystemStructureError(f"{who}{dest.name} is a corrupt FMU (zip) file: {exc}") from None
+    if bad is not None:
+        raise SystemStructureError(f"{who}{dest.name} is a corrupt FMU (zip) file: bad CRC in {bad}")
+    if not has_md:
+        raise SystemStructureError(f"{who}{dest.name} has no modelDescription.xml: not an FMU")
     return dest

@@ -16,3 +16,11 @@ class SimulationError(RuntimeError):
         self.component = component
         self.call = call
         self.time = time
+
+
+class WallClockExceeded(Exception):
+    """Internal: the run's wall-clock limit passed (raised by the master's watchdog; becomes a SimulationError)."""
+
+    def __init__(self, limit: float):
+        super().__init__(f"the wall-clock limit of {limit:g} s was exceeded")
+        self.limit = limit

@@ -10,6 +10,7 @@ import io
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
+import math
 from typing import Dict, List, Optional, Tuple
 
 from lxml import etree
@@ -41,6 +42,7 @@ class ParameterValue:
     type: str
     value: str
     origin: str
+    unit: Optional[str] = None
 
 
 @dataclass
@@ -128,28 +130,90 @@ def _locate(path: Path) -> Tuple[Optional[Path], Optional[Path], str]:
     return path, None, str(path)
 
 
+_SCHEMAS: Dict[str, "etree.XMLSchema"] = {}
+
+
+def _schema(name: str) -> "etree.XMLSchema":
+    """fmpy's copy of the SSP 1.0 schema ``name`` (loaded once)."""
+    if name not in _SCHEMAS:
+        import fmpy.ssp
+
+        _SCHEMAS[name] = etree.XMLSchema(file=str(Path(fmpy.ssp.__file__).parent / "schema" / name))
+    return _SCHEMAS[name]
+
+
+def _parse(data: bytes, what: str) -> "etree._Element":
+    """Parse XML ``data`` of the file ``what``; malformed XML -> :class:`SystemStructureError` with line/column."""
+    try:
+        return etree.fromstring(data, etree.XMLParser(resolve_entities=False, no_network=True))
+    except etree.XMLSyntaxError as exc:
+        raise SystemStructureError(f"{what}: malformed XML: {exc}") from None
+
+
+def _validate(root, schema: str, what: str, expected_root: str) -> None:
+    """Schema-validate ``root``; every violation is listed with its line, column and the schema's message."""
+    if etree.QName(root).localname != expected_root:
+        raise SystemStructureError(f"{what}: root element is <{root.tag}>, expected <{expected_root}> in namespace "
+                                   f"{NS['ssd' if expected_root == 'SystemStructureDescription' else 'ssv']}")
+    s = _schema(schema)
+    if not s.validate(root):
+        lines = [f"line {e.line}, column {e.column}: {e.message}" for e in s.error_log]
+        raise SystemStructureError(f"{what}: does not conform to the SSP 1.0 schema {schema}:\n  "
+                                   + "\n  ".join(lines))
+
+
+def _number(text: Optional[str], what: str, default: Optional[float] = None) -> Optional[float]:
+    """A finite float from an attribute value, or an error naming the attribute."""
+    if text is None:
+        return default
+    try:
+        value = float(text)
+    except ValueError:
+        raise SystemStructureError(f"{what} = {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise SystemStructureError(f"{what} = {text!r} is not finite")
+    return value
+
+
 def read_system(path) -> SystemSpec:
     """Read and validate the system structure at ``path`` (.ssp archive, folder, or its SystemStructure.ssd)."""
-    from fmpy.ssp.ssd import Component, System, read_ssd, validate_tree
+    try:
+        return _read_system(path)
+    except SystemStructureError:
+        raise
+    except Exception as exc:  # anything fmpy or lxml did not foresee: still a named, catchable error
+        raise SystemStructureError(f"{path}: cannot read the system structure: {type(exc).__name__}: {exc}") from None
+
+
+def _read_system(path) -> SystemSpec:
+    from fmpy.ssp.ssd import Component, System, read_ssd
 
     archive, folder, label = _locate(Path(path))
     source = archive if archive is not None else _folder_as_zip(folder)
     # the referenced .ssv files must exist: fmpy would fail with a bare KeyError
-    with zipfile.ZipFile(source) as zf:
-        names = set(zf.namelist())
-        root = etree.fromstring(zf.read(SSD_NAME))
+    try:
+        with zipfile.ZipFile(source) as zf:
+            names = set(zf.namelist())
+            ssd_bytes = zf.read(SSD_NAME)
+            files = {n: zf.read(n) for n in names if n.lower().endswith(".ssv")}
+    except (zipfile.BadZipFile, OSError, EOFError) as exc:
+        raise SystemStructureError(f"{label}: cannot read the archive: {exc}") from None
     if hasattr(source, "seek"):
         source.seek(0)
-    try:
-        validate_tree(root, "SystemStructureDescription.xsd")
-    except Exception as exc:
-        raise SystemStructureError(f"{label}: {exc}") from None
+    root = _parse(ssd_bytes, label)
+    _validate(root, "SystemStructureDescription.xsd", label, "SystemStructureDescription")
     for pb in root.iterfind(".//ssd:ParameterBinding", NS):
         src = pb.get("source")
+        owner = pb.getparent().getparent()
         if src is not None and src not in names:
-            owner = pb.getparent().getparent()
             raise SystemStructureError(f"{label}: ParameterBinding of '{owner.get('name')}': "
                                        f"parameter file {src!r} not found")
+        if src is not None:
+            if src not in files:
+                raise SystemStructureError(f"{label}: ParameterBinding of '{owner.get('name')}': {src!r} is not an "
+                                           f".ssv parameter file (only SSV bindings are supported)")
+            what = str(folder / src) if folder is not None else f"{label}: {src}"
+            _validate(_parse(files[src], what), "SystemStructureParameterValues.xsd", what, "ParameterSet")
         if pb.find("ssd:ParameterMapping", NS) is not None:
             raise SystemStructureError(f"{label}: ParameterMapping is not supported (element "
                                        f"'{pb.getparent().getparent().get('name')}')")
@@ -202,7 +266,7 @@ def read_system(path) -> SystemSpec:
         xml_bindings = list(xml_components[el.name].iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS))
         for pb, xpb in zip(el.parameterBindings, xml_bindings):
             origin = pb.source or f"inline binding of '{el.name}'"
-            values = [ParameterValue(p.name, p.type, p.value, origin)
+            values = [ParameterValue(p.name, p.type, p.value, origin, getattr(p, "unit", None))
                       for ps in pb.parameterValues for p in ps.parameters]
             bindings.append((origin, values))
         components[el.name] = ComponentSpec(el.name, el.source, connectors, bindings)
@@ -217,8 +281,9 @@ def read_system(path) -> SystemSpec:
         for child in xc:
             local = etree.QName(child).localname
             if local == "LinearTransformation":
-                factor = float(child.get("factor", 1.0))
-                offset = float(child.get("offset", 0.0))
+                where = f"{label}: connection {se}.{sc} -> {ee}.{ec}: LinearTransformation"
+                factor = _number(child.get("factor"), f"{where} factor", 1.0)
+                offset = _number(child.get("offset"), f"{where} offset", 0.0)
             elif local in ("BooleanMappingTransformation", "IntegerMappingTransformation",
                            "EnumerationMappingTransformation"):
                 raise SystemStructureError(f"{label}: connection {se}.{sc} -> {ee}.{ec}: {local} is not supported")
@@ -228,13 +293,92 @@ def read_system(path) -> SystemSpec:
                       _archive=archive, _folder=folder)
     de = root.find("ssd:DefaultExperiment", NS)
     if de is not None:
-        spec.start_time = float(de.get("startTime", 0.0))
-        spec.stop_time = float(de.get("stopTime")) if de.get("stopTime") is not None else None
+        spec.start_time = _number(de.get("startTime"), f"{label}: DefaultExperiment startTime", 0.0)
+        spec.stop_time = _number(de.get("stopTime"), f"{label}: DefaultExperiment stopTime")
         for ann in de.iterfind("ssd:Annotations/ssc:Annotation", NS):
             if ann.get("type") == EXPERIMENT_ANNOTATION and len(ann):
                 exp = ann[0]
-                if exp.get("stepSize") is not None:
-                    spec.step = float(exp.get("stepSize"))
-                if exp.get("outputInterval") is not None:
-                    spec.output_interval = float(exp.get("outputInterval"))
+                where = f"{label}: DefaultExperiment annotation {EXPERIMENT_ANNOTATION}"
+                spec.step = _number(exp.get("stepSize"), f"{where} stepSize", spec.step)
+                spec.output_interval = _number(exp.get("outputInterval"), f"{where} outputInterval",
+                                               spec.output_interval)
     return spec
+
+
+# -- parameter values against the FMUs' model descriptions (before anything is instantiated) ---------------------------
+_ACCEPTS = {"Real": ("Real", "Integer", None), "Integer": ("Integer", None), "Enumeration": ("Enumeration", "Integer",
+            None), "Boolean": ("Boolean", None), "String": ("String", None)}
+
+
+def _attr(var, name: str):
+    """``var.<name>`` or, if unset, its declared type's (fmpy keeps both)."""
+    value = getattr(var, name, None)
+    if value is None and getattr(var, "declaredType", None) is not None:
+        value = getattr(var.declaredType, name, None)
+    return value
+
+
+def parse_value(var, vtype: Optional[str], text: str, what: str):
+    """The value of ``text`` for the FMU variable ``var`` (fmpy ScalarVariable); an error names ``what`` and the
+    expectation: type, finiteness and the variable's declared [min, max]."""
+    if vtype not in _ACCEPTS.get(var.type, ()):
+        raise SystemStructureError(f"{what}: a {vtype} value for the {var.type} variable '{var.name}'")
+    try:
+        if var.type == "Real":
+            value = float(text)
+            if not math.isfinite(value):
+                raise ValueError("not finite")
+        elif var.type in ("Integer", "Enumeration"):
+            value = int(str(text).strip())
+        elif var.type == "Boolean":
+            t = str(text).strip().lower()
+            if t not in ("true", "false", "1", "0"):
+                raise ValueError("expected true, false, 1 or 0")
+            return t in ("true", "1")
+        else:
+            return str(text)
+    except ValueError as exc:
+        raise SystemStructureError(f"{what} = {text!r}: not a valid {var.type} value ({exc})") from None
+    lo, hi = _attr(var, "min"), _attr(var, "max")
+    lo = float(lo) if lo is not None else -math.inf
+    hi = float(hi) if hi is not None else math.inf
+    if not lo <= value <= hi:
+        unit = _attr(var, "unit")
+        raise SystemStructureError(f"{what} = {text}: outside the declared range [{lo:g}, {hi:g}]"
+                                   f"{' ' + unit if unit else ''} of the FMU variable '{var.name}'")
+    return value
+
+
+def check_parameter_values(spec: SystemSpec, parameters: Dict[str, Dict[str, Tuple[str, str, str]]],
+                           model_descriptions: Dict[str, object]) -> None:
+    """Before any FMU is instantiated: every applied parameter (``component -> variable -> (type, text, origin)``)
+    parses as its FMU variable's type, is finite and within the variable's [min, max]; every unit given in an SSV,
+    an inline binding or a connector equals the FMU variable's unit (no unit conversion is done)."""
+    loc = spec.location
+    for cname, params in parameters.items():
+        variables = {v.name: v for v in model_descriptions[cname].modelVariables}
+        for name, (vtype, text, origin) in params.items():
+            var = variables.get(name)
+            if var is None:
+                raise SystemStructureError(f"{loc}: {origin}: '{name}' is not a variable of component '{cname}'")
+            parse_value(var, vtype, text, f"{loc}: {origin}: parameter '{cname}.{name}'")
+        comp = spec.components[cname]
+        for origin, values in comp.bindings:
+            for pv in values:
+                var = variables.get(pv.name)
+                if var is None or pv.unit is None:
+                    continue
+                unit = _attr(var, "unit")
+                if unit is not None and pv.unit != unit:
+                    raise SystemStructureError(f"{loc}: {origin}: parameter '{cname}.{pv.name}' is given in "
+                                               f"'{pv.unit}', the FMU variable is in '{unit}' (units must match; "
+                                               f"no conversion is done)")
+        for k in comp.connectors:
+            var = variables.get(k.name)
+            if var is None or k.unit is None:
+                continue
+            unit = _attr(var, "unit")
+            if unit is not None and k.unit != unit:
+                raise SystemStructureError(f"{loc}: component '{cname}': connector '{k.name}' has unit '{k.unit}', "
+                                           f"the FMU variable is in '{unit}' (units must match; no conversion is "
+                                           f"done)")
