@@ -68,6 +68,10 @@ def parser() -> argparse.ArgumentParser:
     from .swap import add_swap_parser
 
     add_swap_parser(sub)
+
+    from .sweep import add_sweep_parser
+
+    add_sweep_parser(sub)
     return p
 
 

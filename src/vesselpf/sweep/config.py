@@ -1,0 +1,289 @@
+"""Study configuration (TOML): the base system, fixed parameters, a grid and/or random draws, expanded into runs.
+
+A study parameter is either a raw FMU parameter ``'<component>.<variable>'`` or one of the names in :data:`ALIASES`
+(pivot-point initial pose, current speed and direction, controller and observer gains, the macro step), which
+:func:`resolve` turns into FMU parameter overrides with the core's own conversions (``cases.pivot_initial_to_cg``).
+"""
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import random
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence
+
+from ..cases import CASES, CaseStudy
+
+#: study-level names and what they set (documented in docs/sweeps.md)
+ALIASES = {
+    "x0": "pivot-point initial x [m]",
+    "y0": "pivot-point initial y [m]",
+    "psi0": "initial heading [rad]",
+    "psi0_deg": "initial heading [deg]",
+    "current_speed": "constant current |V_c| [m/s] (sets current.Vx1, Vy1, Vx2, Vy2: no switch)",
+    "current_direction_deg": "direction the current flows towards, from the x axis [deg]",
+    "u_rd": "controller.u_rd [m/s]", "k_u": "controller.k_u", "k1": "controller.k1", "k2": "controller.k2",
+    "k_delta": "controller.k_delta", "mu": "controller.mu", "theta0": "controller.theta0 [m]",
+    "kx1": "observer.kx1", "ky1": "observer.ky1", "kx2": "observer.kx2", "ky2": "observer.ky2",
+    "step": "macro step of the master [s]",
+}
+_CONTROLLER = ("u_rd", "k_u", "k1", "k2", "k_delta", "mu", "theta0")
+_OBSERVER = ("kx1", "ky1", "kx2", "ky2")
+_POSE = ("x0", "y0", "psi0", "psi0_deg")
+_CURRENT = ("current_speed", "current_direction_deg")
+_STUDY_KEYS = {"name", "system", "step", "stop", "output_interval", "settle_tolerance", "timeout", "substep",
+               "isolation", "figure"}
+FIGURES = ("initial_position", "current", "none")
+
+
+class ConfigError(ValueError):
+    """A study configuration cannot be used; the message names the file and the key."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a study: its study-level values, the FMU overrides they resolve to, and the experiment."""
+
+    run_id: int
+    key: str                       # hash of system + experiment + overrides: identifies a run across resumes
+    values: Dict[str, float]       # study-level parameter values (the table's parameter columns)
+    parameters: Dict[str, float]   # '<component>.<variable>' -> value, passed to runner.simulate
+    system: str
+    step: float
+    stop: float
+    output_interval: float
+    settle_tolerance: float
+    timeout: Optional[float]
+    isolation: str
+
+
+@dataclass
+class StudyConfig:
+    """A parsed study file (see docs/sweeps.md for the format)."""
+
+    name: str
+    system: str
+    step: float
+    stop: float
+    output_interval: float
+    settle_tolerance: float = 1.0
+    timeout: Optional[float] = 1800.0
+    substep: Optional[str | float] = None      # "step": FMU max_substep = the run's macro step
+    isolation: str = "process"                 # "process": each run in a fresh interpreter; "worker": in the worker
+    figure: str = "none"
+    fixed: Dict[str, float] = field(default_factory=dict)
+    grid: Dict[str, List[float]] = field(default_factory=dict)
+    random_n: int = 0
+    random_seed: int = 0
+    random: Dict[str, tuple] = field(default_factory=dict)   # name -> ("uniform", lo, hi) | ("normal", mean, sd)
+    source: str = "<dict>"
+
+    @property
+    def case(self) -> Optional[CaseStudy]:
+        return CASES.get(self.system)
+
+    def parameter_names(self) -> List[str]:
+        """Study-level names that vary (the table's parameter columns), in file order."""
+        return [*self.grid, *[n for n in self.random if n not in self.grid]]
+
+    def runs(self) -> List[RunSpec]:
+        """Every run: the grid's full factorial (times ``random_n`` draws if any), duplicates removed."""
+        names = list(self.grid)
+        combos = [dict(zip(names, c)) for c in itertools.product(*self.grid.values())] if names else [{}]
+        if self.random:
+            rng = random.Random(self.random_seed)
+            draws = [{n: _draw(rng, spec) for n, spec in self.random.items()} for _ in range(self.random_n)]
+            combos = [{**c, **d} for c in combos for d in draws]
+        out, seen = [], set()
+        for values in combos:
+            spec = self._spec(len(out), values)
+            if spec.key not in seen:
+                seen.add(spec.key)
+                out.append(spec)
+        return out
+
+    def _spec(self, run_id: int, values: Dict[str, float]) -> RunSpec:
+        merged = {**self.fixed, **values}
+        step = float(merged.pop("step", self.step))
+        params = resolve(merged, self.case, self.source)
+        if self.substep == "step":
+            params.setdefault("plant.max_substep", step)
+            params.setdefault("controller.max_substep", step)
+        elif self.substep is not None:
+            params.setdefault("plant.max_substep", float(self.substep))
+            params.setdefault("controller.max_substep", float(self.substep))
+        ident = json.dumps([self.system, step, self.stop, self.output_interval, sorted(params.items())])
+        key = hashlib.sha1(ident.encode()).hexdigest()[:12]
+        return RunSpec(run_id, key, {k: float(v) for k, v in values.items()}, params, self.system, step,
+                       float(self.stop), float(self.output_interval), float(self.settle_tolerance),
+                       None if self.timeout is None else float(self.timeout), self.isolation)
+
+
+def _draw(rng: random.Random, spec: tuple) -> float:
+    kind, a, b = spec
+    return rng.uniform(a, b) if kind == "uniform" else rng.gauss(a, b)
+
+
+def resolve(values: Dict[str, float], case: Optional[CaseStudy], source: str = "<study>") -> Dict[str, float]:
+    """FMU parameter overrides for study-level ``values`` (aliases and raw '<component>.<variable>' names)."""
+    params: Dict[str, float] = {}
+    for name, v in values.items():
+        if "." in name:
+            params[name] = float(v)
+        elif name in _CONTROLLER:
+            params[f"controller.{name}"] = float(v)
+        elif name in _OBSERVER:
+            params[f"observer.{name}"] = float(v)
+        elif name not in _POSE and name not in _CURRENT:
+            raise ConfigError(f"{source}: unknown study parameter {name!r}; use '<component>.<variable>' or one "
+                              f"of {', '.join(ALIASES)}")
+    if "psi0" in values and "psi0_deg" in values:
+        raise ConfigError(f"{source}: give psi0 or psi0_deg, not both")
+    if any(n in values for n in _POSE):
+        if case is None:
+            raise ConfigError(f"{source}: x0/y0/psi0 are pivot-point values converted with a built-in case's hull; "
+                              "for an .ssp system set 'plant.x0', 'plant.y0', 'plant.psi0' (the CG) instead")
+        from ..cases import pivot_initial_to_cg
+
+        x, y, psi, u, v, r = case.initial_pivot
+        x = float(values.get("x0", x))
+        y = float(values.get("y0", y))
+        psi = float(values["psi0"]) if "psi0" in values else (
+            math.radians(float(values["psi0_deg"])) if "psi0_deg" in values else psi)
+        cg = pivot_initial_to_cg(case.hull, (x, y, psi, u, v, r))
+        for i, n in enumerate(("x0", "y0", "psi0", "u0", "v0", "r0")):
+            params[f"plant.{n}"] = float(cg[i])
+    if any(n in values for n in _CURRENT):
+        if "current_speed" not in values:
+            raise ConfigError(f"{source}: current_direction_deg needs current_speed")
+        speed = float(values["current_speed"])
+        ang = math.radians(float(values.get("current_direction_deg", 0.0)))
+        vx, vy = speed * math.cos(ang) + 0.0, speed * math.sin(ang) + 0.0
+        vx, vy = (0.0 if abs(vx) < 1e-15 else vx), (0.0 if abs(vy) < 1e-15 else vy)
+        params.update({"current.Vx1": vx, "current.Vy1": vy, "current.Vx2": vx, "current.Vy2": vy})
+    return params
+
+
+def case_for(case: CaseStudy, params: Dict[str, float]) -> CaseStudy:
+    """``case`` with the FMU overrides ``params`` applied to its gains and currents (for the paper's conditions)."""
+    g = {n: params[f"controller.{n}"] for n in _CONTROLLER[:-1] if f"controller.{n}" in params}
+    o = {n: params[f"observer.{n}"] for n in _OBSERVER if f"observer.{n}" in params}
+    c1 = (params.get("current.Vx1", case.current1[0]), params.get("current.Vy1", case.current1[1]))
+    c2 = (params.get("current.Vx2", case.current2[0]), params.get("current.Vy2", case.current2[1]))
+    return case.with_(gains=replace(case.gains, **g), observer=replace(case.observer, **o), current1=c1,
+                      current2=c2, switch_theta=params.get("current.switch_theta", case.switch_theta))
+
+
+def _values(source: str, key: str, spec) -> List[float]:
+    """A grid axis: a list of numbers, or a table {start, stop, num} (inclusive, like numpy.linspace)."""
+    if isinstance(spec, dict):
+        missing = {"start", "stop", "num"} - set(spec)
+        if missing or set(spec) - {"start", "stop", "num"}:
+            raise ConfigError(f"{source}: [grid] {key}: a range needs exactly start, stop, num (got {sorted(spec)})")
+        n = int(spec["num"])
+        if n < 1:
+            raise ConfigError(f"{source}: [grid] {key}: num must be >= 1")
+        a, b = float(spec["start"]), float(spec["stop"])
+        return [a] if n == 1 else [a + (b - a) * i / (n - 1) for i in range(n)]
+    if isinstance(spec, list) and spec and all(isinstance(v, (int, float)) for v in spec):
+        return [float(v) for v in spec]
+    raise ConfigError(f"{source}: [grid] {key}: expected a list of numbers or {{start, stop, num}}, got {spec!r}")
+
+
+def _number(source: str, where: str, value, positive=True) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or (
+            positive and value <= 0):
+        raise ConfigError(f"{source}: {where} = {value!r} must be a {'positive ' if positive else ''}number")
+    return float(value)
+
+
+def parse_config(doc: dict, source: str = "<dict>") -> StudyConfig:
+    """A :class:`StudyConfig` from the TOML document ``doc``; every error names ``source`` and the key."""
+    unknown = set(doc) - {"study", "fixed", "grid", "random"}
+    if unknown:
+        raise ConfigError(f"{source}: unknown table(s) {sorted(unknown)}; expected [study], [fixed], [grid], [random]")
+    st = doc.get("study")
+    if not isinstance(st, dict):
+        raise ConfigError(f"{source}: missing [study] table")
+    bad = set(st) - _STUDY_KEYS
+    if bad:
+        raise ConfigError(f"{source}: [study] unknown key(s) {sorted(bad)}; allowed: {sorted(_STUDY_KEYS)}")
+    for k in ("name", "system"):
+        if not isinstance(st.get(k), str) or not st[k]:
+            raise ConfigError(f"{source}: [study] {k} must be a non-empty string")
+    system = st["system"]
+    case = CASES.get(system)
+    if case is None:
+        p = Path(system)
+        if not p.is_absolute():
+            p = (Path(source).parent / p) if Path(source).exists() else p
+        system = str(p)
+    defaults = (case.step, case.stop_time, case.output_interval) if case else (None, None, None)
+    exp = {}
+    for k, d in zip(("step", "stop", "output_interval"), defaults):
+        v = st.get(k, d if k != "output_interval" or case else exp["step"])
+        if v is None:
+            raise ConfigError(f"{source}: [study] {k} is required for a system that is not a built-in case")
+        exp[k] = _number(source, f"[study] {k}", v)
+    tol = _number(source, "[study] settle_tolerance", st.get("settle_tolerance", 1.0))
+    timeout = st.get("timeout", 1800.0)
+    timeout = None if timeout in (0, None) else _number(source, "[study] timeout", timeout)
+    substep = st.get("substep")
+    if substep is not None and substep != "step":
+        substep = _number(source, "[study] substep", substep)
+    isolation = st.get("isolation", "process")
+    if isolation not in ("process", "worker"):
+        raise ConfigError(f"{source}: [study] isolation = {isolation!r}: expected 'process' or 'worker'")
+    figure = st.get("figure", "none")
+    if figure not in FIGURES:
+        raise ConfigError(f"{source}: [study] figure = {figure!r}: expected one of {FIGURES}")
+    fixed = {}
+    for k, v in (doc.get("fixed") or {}).items():
+        fixed[k] = _number(source, f"[fixed] {k}", v, positive=False)
+    grid = {k: _values(source, k, v) for k, v in (doc.get("grid") or {}).items()}
+    rnd_doc = dict(doc.get("random") or {})
+    n = rnd_doc.pop("n", 0)
+    seed = rnd_doc.pop("seed", 0)
+    rnd = {}
+    for k, spec in rnd_doc.items():
+        if not (isinstance(spec, dict) and len(spec) == 1 and next(iter(spec)) in ("uniform", "normal")):
+            raise ConfigError(f"{source}: [random] {k}: expected {{uniform = [lo, hi]}} or {{normal = [mean, sd]}}")
+        kind, ab = next(iter(spec.items()))
+        if not (isinstance(ab, list) and len(ab) == 2):
+            raise ConfigError(f"{source}: [random] {k}: {kind} needs two numbers")
+        rnd[k] = (kind, _number(source, f"[random] {k}", ab[0], False), _number(source, f"[random] {k}", ab[1], False))
+    if rnd and not (isinstance(n, int) and n >= 1):
+        raise ConfigError(f"{source}: [random] n = {n!r} must be a positive integer when draws are given")
+    cfg = StudyConfig(st["name"], system, exp["step"], exp["stop"], exp["output_interval"], tol, timeout, substep,
+                      isolation, figure, fixed, grid, int(n) if rnd else 0, int(seed), rnd, source)
+    if not cfg.grid and not cfg.random:
+        raise ConfigError(f"{source}: nothing varies: give a [grid] and/or [random] table")
+    cfg.runs()  # resolve every run now, so that a bad name or value fails before any run starts
+    return cfg
+
+
+#: folder of the built-in studies (the repository's ``studies/``)
+STUDIES_DIR = Path(__file__).resolve().parents[3] / "studies"
+
+
+def load_config(path_or_name: str | Path) -> StudyConfig:
+    """Read a study TOML file, or a built-in study by name (``studies/<name>.toml``)."""
+    p = Path(path_or_name)
+    if not p.exists() and (STUDIES_DIR / f"{path_or_name}.toml").exists():
+        p = STUDIES_DIR / f"{path_or_name}.toml"
+    if not p.is_file():
+        builtin = sorted(q.stem for q in STUDIES_DIR.glob("*.toml"))
+        raise ConfigError(f"{path_or_name}: no such study file (built-in studies: {', '.join(builtin) or 'none'})")
+    try:
+        doc = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+    return parse_config(doc, str(p))
+
+
+def builtin_studies() -> Sequence[str]:
+    return sorted(q.stem for q in STUDIES_DIR.glob("*.toml"))
