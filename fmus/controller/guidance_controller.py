@@ -6,10 +6,10 @@ theta is integrated by RK4 over each step with the inputs held (``Controller.the
 import inspect
 import math
 
-from vesselpf.control import Controller, ControllerGains
+from vesselpf.control import ControlOutput, Controller, ControllerGains
 from vesselpf.fmu_support import VesselFmu, declare_hull, hull_from
 from vesselpf.observer import Estimate
-from vesselpf.paths import SinePath, make_path
+from vesselpf.paths import PathPoint, SinePath, make_path
 from vesselpf.vessel import SUPPLY_VESSEL
 
 MEAS = ("x", "y", "psi", "u_r", "v_r", "r")
@@ -48,12 +48,20 @@ OUTPUTS = {
 }
 
 
+#: output -> index into ControlOutput (its last field is the PathPoint) and, for the path point, into PathPoint:
+#: the outputs are read from the evaluated tuple directly (no dict per evaluation)
+_FIELD = {f: i for i, f in enumerate(ControlOutput._fields)}
+_PATH_FIELD = {f: i for i, f in enumerate(PathPoint._fields)}
+_INDEX = {name: ((_FIELD["path"], _PATH_FIELD[spec[0][5:]]) if spec[0].startswith("path.") else (_FIELD[spec[0]], None))
+          for name, spec in OUTPUTS.items()}
+
+
 class GuidanceController(VesselFmu):
     """Controller: thrust and rudder angle (direct feedthrough) and the path variable theta (state)."""
 
     description = ("Guidance-controller of Belleter et al.: surge law COG-eq:tauu, LOS-like guidance COG-eq:psidgl "
                    "with current compensation, yaw law COG-eq:tau_rgl, path-variable update COG-eq:teta; vesselpf")
-    internal_state = ("_theta", "_out")
+    internal_state = ("_theta",)  # the cached outputs are recomputed from theta and the inputs after a restore
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -89,7 +97,7 @@ class GuidanceController(VesselFmu):
         self.output("theta", lambda: self._theta, "m", "path variable (state), COG-eq:teta", depends=(),
                     initial_depends=("theta0",))
         for name, (field, unit, what, deps) in OUTPUTS.items():
-            self.output(name, (lambda name=name: self.outputs()[name]), unit, what, depends=deps)
+            self.output(name, self._output_getter(name), unit, what, depends=deps)
 
     def _build(self) -> Controller:
         options = {arg: self.value(name) for name, arg in SINE.items()}
@@ -105,6 +113,7 @@ class GuidanceController(VesselFmu):
         self._out = None
 
     def restored(self):
+        self._out = None
         if self._config_error is None:
             self.controller = self._build()
 
@@ -116,19 +125,27 @@ class GuidanceController(VesselFmu):
         nan = float("nan")  # the control law uses only the current estimates: x_hat, y_hat and their rates unused
         return Estimate(nan, nan, Vx, Vy, nan, nan, dVx, dVy, ddVx, ddVy)
 
+    def _output_getter(self, name):
+        i, j = _INDEX[name]
+        if j is None:
+            return lambda: self.outputs()[i]
+        return lambda: self.outputs()[i][j]
+
+    def output_values(self):
+        """output name -> value at the current theta and inputs (raises the core's ControlError)."""
+        out = self.outputs()
+        return {name: (out[i] if j is None else out[i][j]) for name, (i, j) in _INDEX.items()}
+
     def outputs(self):
-        """All outputs at the current theta and inputs (raises the core's ControlError naming the variable)."""
+        """The ControlOutput at the current theta and inputs, cached until an input or theta changes (raises the
+        core's ControlError naming the variable)."""
         if self._out is None:
             if self.controller is None:
                 raise ValueError(self._config_error or "not initialized")
             bad = self.check_inputs()
             if bad:
                 raise ValueError(bad)
-            out = self.controller.evaluate(self._theta, self.values(MEAS), self._estimate())
-            values = out._asdict()
-            for key, value in out.path._asdict().items():
-                values["path." + key] = value
-            self._out = {name: values[spec[0]] for name, spec in OUTPUTS.items()}
+            self._out = self.controller.evaluate(self._theta, self.values(MEAS), self._estimate())
         return self._out
 
     def step(self, t, dt):

@@ -84,6 +84,7 @@ class VesselFmu(Fmi2Slave):
         self._values: Dict[str, float] = {}
         self._units: Dict[str, str] = {}
         self._inputs: List[str] = []
+        self._input_set: set = set()
         self._parameters: List[str] = []
         self._output_deps: Dict[str, Tuple[str, ...]] = {}
         self._initial_deps: Dict[str, Tuple[str, ...]] = {}
@@ -117,6 +118,7 @@ class VesselFmu(Fmi2Slave):
         self._store(name, unit)
         self._values[name] = float(start)
         self._inputs.append(name)
+        self._input_set.add(name)
         self.register_variable(Real(
             name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
             description=description, getter=lambda: self._values[name],
@@ -165,7 +167,7 @@ class VesselFmu(Fmi2Slave):
         self._values[name] = value
         if self._in_init:
             self._configured = False
-        if name in self._inputs:
+        if name in self._input_set:
             self.inputs_changed()
 
     def value(self, name: str):
@@ -220,7 +222,10 @@ class VesselFmu(Fmi2Slave):
 
     def check_inputs(self) -> Optional[str]:
         """Failure message if an input is NaN or infinite."""
-        bad = first_non_finite((n, self._values[n]) for n in self._inputs)
+        values = self._values
+        if all([math.isfinite(values[n]) for n in self._inputs]):  # the usual case, without building pairs
+            return None
+        bad = first_non_finite((n, values[n]) for n in self._inputs)
         return None if bad is None else f"input {bad} is not finite"
 
     def fail(self, key: str, message: str) -> bool:

@@ -195,11 +195,12 @@ def plant_rhs(h: Vessel, state, force: Vec3, current: Tuple[float, float]):
 
 def rk4(rhs, state, h: float):
     """One classical Runge-Kutta step of an autonomous ODE ``rhs(state) -> tuple``."""
+    hh, h6 = 0.5 * h, h / 6.0  # the same products as s + 0.5 * h * k and s + h / 6.0 * (...): identical bits
     k1 = rhs(state)
-    k2 = rhs(tuple(s + 0.5 * h * k for s, k in zip(state, k1)))
-    k3 = rhs(tuple(s + 0.5 * h * k for s, k in zip(state, k2)))
-    k4 = rhs(tuple(s + h * k for s, k in zip(state, k3)))
-    return tuple(s + h / 6.0 * (a + 2.0 * b + 2.0 * c + d) for s, a, b, c, d in zip(state, k1, k2, k3, k4))
+    k2 = rhs(tuple([s + hh * k for s, k in zip(state, k1)]))
+    k3 = rhs(tuple([s + hh * k for s, k in zip(state, k2)]))
+    k4 = rhs(tuple([s + h * k for s, k in zip(state, k3)]))
+    return tuple([s + h6 * (a + 2.0 * b + 2.0 * c + d) for s, a, b, c, d in zip(state, k1, k2, k3, k4)])
 
 
 def integrate(rhs, state, duration: float, max_substep: float):

@@ -137,6 +137,8 @@ class Simulation:
 
     def _check_extrapolate(self, extrapolate) -> None:
         """ValueError unless every entry names a component with a connected input or a connected input."""
+        if isinstance(extrapolate, str):
+            raise ValueError(f"extrapolate = {extrapolate!r}: give a list of names, e.g. [{extrapolate!r}]")
         known = {ln.dst for ln in self.links} | {f"{ln.dst}.{ln.dst_var}" for ln in self.links}
         bad = sorted(set(extrapolate or ()) - known)
         if bad:
