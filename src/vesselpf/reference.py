@@ -1,11 +1,16 @@
-"""Monolithic reference solution of the closed loop: plant + observer + path variable as ONE ODE, solved by solve_ivp.
+"""Monolithic reference solution of the closed loop: plant + observer + path variable as ONE ODE (scipy, DOP853).
 
 Built only from the core functions the FMUs use (``vessel.plant_rhs``, ``observer.observer_rhs``/``estimate``,
 ``Controller.evaluate``/``theta_rate``), so it differs from the co-simulation only by the co-simulation's zero-order
-hold between components and its fixed-step integrators. The vector field is discontinuous where the zig-zag's
-heading gamma_p jumps (a path corner) and where the current switches (theta = ``case.switch_theta``): the solve is
+hold between components and its fixed-step integrators. Default: DOP853 at rtol = atol = 1e-10 (about 1e-9 m,
+docs/verification.md); LSODA at 1e-12 is ten times cheaper and within ~1e-8 m.
+
+The vector field is discontinuous where the zig-zag's heading gamma_p jumps (a path corner) and where the current switches (theta = ``case.switch_theta``): the solve is
 split there (terminal events on theta) and restarted, and inside each piece the path is the piece's smooth
-extension, so no integration step ever straddles a discontinuity.
+extension, so no integration step ever straddles a discontinuity. Where theta' of the new piece points back
+across the corner while that of the old one points forward, theta slides on the corner (the co-simulation then
+chatters between the two pieces from step to step): the reference follows Filippov's solution, the convex
+combination of the two vector fields that keeps theta on the corner, until one of the two rates changes sign.
 
 ``plant="pivot"`` replaces the CG-frame plant by the pivot-point model ``COG-eq:dynsys`` (``PivotModel``, tau from
 the controller, kinematics of the pivot point): it must reproduce the CG solution after ``cg_to_point`` — an
@@ -16,12 +21,13 @@ from __future__ import annotations
 import math
 import time as _time
 from dataclasses import dataclass, field
-from typing import Dict, List, Optional, Tuple
+from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
 
 import numpy as np
-from scipy.integrate import solve_ivp
+from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
+from scipy.optimize import brentq
 
-from .cases import CaseStudy
+from .cases import NO_SWITCH, CaseStudy
 from .control import ControlError, Controller
 from .observer import estimate, initial_state, lyapunov_W
 from .paths import Path, PolylinePath, make_path
@@ -39,7 +45,7 @@ CONTROLLER_OUTPUTS = {"T_u": "T_u", "T_r": "T_r", "X": "X", "Y": "Y", "N": "N", 
                       "g": "g", "Delta": "delta", "tau_u": "tau_u", "tau_r": "tau_r"}
 
 
-class ReferenceError(RuntimeError):
+class ReferenceSolveError(RuntimeError):
     """The reference solve failed (integrator failure or control law undefined); ``result`` holds what was computed."""
 
     def __init__(self, message: str, result: "ReferenceResult"):
@@ -57,7 +63,8 @@ class ReferenceResult:
     message: str = ""
     nfev: int = 0
     wall_time: float = 0.0
-    #: (time, kind, theta) of every restart: kind is "corner+", "corner-" or "switch"
+    #: (time, kind, theta) of every restart: "corner+", "corner-", "switch", "slide" (theta starts sliding on a
+    #: corner), "leave+" / "leave-" (it leaves the corner onto the next / previous piece)
     events: List[Tuple[float, str, float]] = field(default_factory=list)
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -99,6 +106,15 @@ def path_pieces(path: Path) -> List[Path]:
 
 
 # -- the closed loop ------------------------------------------------------------------------------------------------
+class Mode(NamedTuple):
+    """Discrete state of the piecewise-smooth loop: path piece, current switched, theta sliding on the corner
+    below ``piece`` (diagnostics then use ``piece``, as the controller does for theta >= corner)."""
+
+    piece: int
+    switched: bool
+    sliding: bool = False
+
+
 class ClosedLoop:
     """The closed loop of one case as an ODE in :data:`STATE` (CG plant) or with the pivot-point plant."""
 
@@ -114,12 +130,11 @@ class ClosedLoop:
         self.eps = self.hull.pivot_offset()
         self.pivot = PivotModel(self.hull.moved(self.eps))
 
-    # mode = (piece index, switched)
     def current(self, switched: bool) -> Tuple[float, float]:
         return tuple(self.case.current2 if switched else self.case.current1)
 
-    def initial_mode(self, theta: float) -> Tuple[int, bool]:
-        return self.path.segment(theta), theta >= self.case.switch_theta
+    def initial_mode(self, theta: float) -> "Mode":
+        return Mode(self.path.segment(theta), theta >= self.case.switch_theta)
 
     def initial_state(self) -> np.ndarray:
         cg = self.case.initial_cg()
@@ -135,38 +150,64 @@ class ClosedLoop:
         """(measurement, estimate, ControlOutput) at state ``s``; raises ControlError."""
         meas = self.measurement(s)
         est = estimate(self.obs_gains, (s[6], s[7], s[8], s[9]), *meas[:5])
-        return meas, est, self.controllers[mode[0]].evaluate(s[10], meas, est)
+        return meas, est, self.controllers[mode.piece].evaluate(s[10], meas, est)
 
-    def rhs(self, t, s, mode):
-        meas, est, out = self.outputs(s, mode)
-        cur = self.current(mode[1])
+    def theta_rate(self, s, piece: int) -> float:
+        """theta' of ``COG-eq:teta`` at state ``s`` with the path of ``piece`` (the controller's own state equation)."""
+        meas = self.measurement(s)
+        return self.controllers[piece].theta_rate(s[10], meas, s[8], s[9])
+
+    def _rhs(self, s, piece: int, switched: bool):
+        meas, est, out = self.outputs(s, Mode(piece, switched))
+        cur = self.current(switched)
         if self.plant == "cg":
             d_plant = plant_rhs(self.hull, meas, generalized_force(self.hull, out.T_u, out.T_r), cur)
         else:
             u, v, r = s[3], s[4], s[5]
             xd, yd = kinematics(u, v, s[2], cur[0], cur[1])
             d_plant = (xd, yd, r) + tuple(self.pivot.accelerations(u, v, r, out.tau_u, out.tau_r))
-        theta_dot = self.controllers[mode[0]].theta_rate(s[10], meas, est.Vx, est.Vy)
+        theta_dot = self.controllers[piece].theta_rate(s[10], meas, est.Vx, est.Vy)
         return (*d_plant, est.dx, est.dy, est.dVx, est.dVy, theta_dot)
 
-    def events(self, mode):
-        """Terminal events of the piece: theta crossing the corners around piece ``mode[0]``, and the switch."""
-        evs, kinds = [], []
-        k, switched = mode
+    def rhs(self, t, s, mode: "Mode"):
+        """The closed-loop vector field in ``mode``; sliding on a corner: Filippov's convex combination of the two
+        pieces' fields that keeps theta on the corner (theta' = 0)."""
+        if not mode.sliding:
+            return self._rhs(s, mode.piece, mode.switched)
+        lo, hi = self._rhs(s, mode.piece - 1, mode.switched), self._rhs(s, mode.piece, mode.switched)
+        a, b = lo[10], hi[10]  # a > 0 > b while sliding
+        w = b / (b - a)
+        return tuple(w * p + (1.0 - w) * q for p, q in zip(lo[:10], hi[:10])) + (0.0,)
 
-        def make(level, direction):
-            def ev(t, s, *_):
-                return s[10] - level
-            ev.terminal, ev.direction, ev.level = True, direction, level
+    def events(self, mode: "Mode") -> List[Callable]:
+        """Terminal events of ``mode``, each with ``kind``, ``direction`` and ``level`` (None: not a theta level).
+
+        Smooth piece k: theta crossing the corners at both ends of the piece, and the current switch. Sliding on
+        the corner below piece k: theta' of piece k turning non-negative (leave onto piece k) or theta' of piece
+        k - 1 turning non-positive (leave onto piece k - 1).
+        """
+        evs = []
+
+        def make(kind, direction, level=None, piece=None):
+            if level is not None:
+                def ev(t, s):
+                    return s[10] - level
+            else:
+                def ev(t, s):
+                    return self.theta_rate(s, piece)
+            ev.kind, ev.direction, ev.level = kind, direction, level
             return ev
 
+        k = mode.piece
+        if mode.sliding:
+            return [make("leave+", 1.0, piece=k), make("leave-", -1.0, piece=k - 1)]
         if k < len(self.corners):
-            evs.append(make(self.corners[k], 1.0)); kinds.append("corner+")
+            evs.append(make("corner+", 1.0, level=self.corners[k]))
         if k > 0:
-            evs.append(make(self.corners[k - 1], -1.0)); kinds.append("corner-")
-        if not switched and math.isfinite(self.case.switch_theta) and self.case.switch_theta < 1e299:
-            evs.append(make(self.case.switch_theta, 1.0)); kinds.append("switch")
-        return evs, kinds
+            evs.append(make("corner-", -1.0, level=self.corners[k - 1]))
+        if not mode.switched and math.isfinite(self.case.switch_theta) and self.case.switch_theta < NO_SWITCH:
+            evs.append(make("switch", 1.0, level=self.case.switch_theta))
+        return evs
 
     # -- sampled diagnostics ------------------------------------------------------------------------------------
     def sample(self, times, states, modes) -> Dict[str, np.ndarray]:
@@ -195,21 +236,32 @@ class ClosedLoop:
             put("controller.kappa_path", out.path.kappa)
             put("controller.VT_hat", out.VT_hat)
             put("controller.VN_hat", out.VN_hat)
-            cur = self.current(mode[1])
+            cur = self.current(mode.switched)
             put("current.V_x", cur[0])
             put("current.V_y", cur[1])
-            put("current.switched", 1.0 if mode[1] else 0.0)
+            put("current.switched", 1.0 if mode.switched else 0.0)
+            put("reference.sliding", 1.0 if mode.sliding else 0.0)
             put("observer.W", lyapunov_W(self.obs_gains, (s[6], s[7], s[8], s[9]), meas[0], meas[1], *cur))
         return {k: np.asarray(v, dtype=float) for k, v in cols.items()}
 
 
-def _apply_event(loop: ClosedLoop, mode, kind):
-    k, switched = mode
+def _apply_event(mode: Mode, kind: str) -> Mode:
     if kind == "corner+":
-        return (k + 1, switched)
+        return Mode(mode.piece + 1, mode.switched)
     if kind == "corner-":
-        return (k - 1, switched)
-    return (k, True)
+        return Mode(mode.piece - 1, mode.switched)
+    if kind == "leave+":
+        return Mode(mode.piece, mode.switched)
+    if kind == "leave-":
+        return Mode(mode.piece - 1, mode.switched)
+    return mode._replace(switched=True)
+
+
+_METHODS = {"DOP853": DOP853, "RK45": RK45, "Radau": Radau, "BDF": BDF, "LSODA": LSODA}
+
+
+def _crossed(g_old: float, g_new: float, direction: float) -> bool:
+    return (g_old < 0 <= g_new) if direction > 0 else (g_old > 0 >= g_new)
 
 
 def solve_reference(case: CaseStudy, stop: Optional[float] = None, output_interval: Optional[float] = None,
@@ -217,16 +269,20 @@ def solve_reference(case: CaseStudy, stop: Optional[float] = None, output_interv
                     initial: Optional[np.ndarray] = None, raise_on_failure: bool = True,
                     max_step: float = np.inf) -> ReferenceResult:
     """Solve the closed loop of ``case`` from 0 to ``stop`` (default ``case.stop_time``), sampled every
-    ``output_interval`` (default ``case.output_interval``), restarting at corners and at the current switch.
+    ``output_interval`` (default ``case.output_interval``) from the integrator's dense output, restarting at corners
+    and at the current switch (the solver is stepped here so that a failure keeps every accepted step).
 
     ``initial`` overrides the initial state (layout :data:`STATE`, plant part at the CG, or at the pivot for
-    ``plant="pivot"``). On failure (ControlError, integrator failure) raises :class:`ReferenceError` carrying the
-    partial result, or returns it with ``complete=False`` if ``raise_on_failure`` is false.
+    ``plant="pivot"``). On failure (ControlError, integrator failure, theta sliding on a corner) raises
+    :class:`ReferenceSolveError` carrying the partial result, or returns it with ``complete=False`` if
+    ``raise_on_failure`` is false.
     """
     stop = float(case.stop_time if stop is None else stop)
     dt = float(case.output_interval if output_interval is None else output_interval)
     if not (stop > 0 and dt > 0 and math.isfinite(stop) and math.isfinite(dt)):
         raise ValueError(f"stop = {stop!r} and output_interval = {dt!r} must be finite and positive")
+    if method not in _METHODS:
+        raise ValueError(f"method = {method!r}: choose one of {', '.join(_METHODS)}")
     loop = ClosedLoop(case, plant)
     s = loop.initial_state() if initial is None else np.asarray(initial, dtype=float).copy()
     if s.shape != (len(STATE),):
@@ -236,55 +292,76 @@ def solve_reference(case: CaseStudy, stop: Optional[float] = None, output_interv
     if grid[-1] < stop - 1e-9 * stop:
         grid = np.append(grid, stop)
     mode = loop.initial_mode(s[10])
-    t, times, states, modes, events = 0.0, [], [], [], []
-    nfev, message, ok = 0, "", True
+    t, times, states, modes, events = 0.0, [0.0], [s.copy()], [mode], []
+    nfev, message, ok, next_out = 0, "", True, 1
     start = _time.perf_counter()
-    while t < stop:
-        evs, kinds = loop.events(mode)
-        pending = grid[grid >= t - 1e-12]
-        if times and pending.size and abs(pending[0] - times[-1]) < 1e-12:
-            pending = pending[1:]
-        try:
-            sol = solve_ivp(loop.rhs, (t, stop), s, method=method, t_eval=pending, events=evs, args=(mode,),
-                            rtol=rtol, atol=atol, max_step=max_step)
-        except ControlError as exc:
-            ok, message = False, f"control law undefined in the piece starting at t = {t:.6g} s: {exc}"
+    while t < stop and ok:
+        evs = loop.events(mode)
+        solver = _METHODS[method](lambda tt, yy, m=mode: loop.rhs(tt, yy, m), t, s, stop, rtol=rtol, atol=atol,
+                                  max_step=max_step)
+        g_old = [ev(t, s) for ev in evs]
+        fired_at = None
+        while solver.status == "running":
+            try:
+                solver.step()
+            except ControlError as exc:
+                ok, message = False, f"control law undefined after t = {solver.t:.6g} s: {exc}"
+                break
+            if solver.status == "failed":
+                ok, message = False, f"{method} failed after t = {solver.t:.6g} s: {solver.message}"
+                break
+            t_old, t_new, y_new = solver.t_old, solver.t, solver.y
+            g_new = [ev(t_new, y_new) for ev in evs]
+            crossed = [i for i, ev in enumerate(evs) if _crossed(g_old[i], g_new[i], ev.direction)]
+            if not crossed and not (next_out < grid.size and grid[next_out] <= t_new + 1e-12 * max(1.0, t_new)):
+                g_old = g_new
+                continue  # the dense output costs extra evaluations (DOP853): build it only where needed
+            dense = solver.dense_output()
+            roots = {i: brentq(lambda tt, ev=evs[i]: ev(tt, dense(tt)), t_old, t_new, xtol=1e-13, rtol=1e-15)
+                     for i in crossed}
+            t_end = min(roots.values()) if roots else t_new
+            while next_out < grid.size and grid[next_out] <= t_end + 1e-12 * max(1.0, t_end):
+                tk = min(grid[next_out], t_end)
+                times.append(float(grid[next_out])); states.append(dense(tk)); modes.append(mode)
+                next_out += 1
+            g_old = g_new
+            if roots:
+                fired_at = t_end
+                break
+        nfev += solver.nfev
+        if not ok or fired_at is None:
+            t = solver.t
             break
-        nfev += sol.nfev
-        sol_t = np.asarray(sol.t, dtype=float)
-        if sol_t.size:
-            times.extend(sol_t.tolist()); states.append(np.asarray(sol.y)); modes.extend([mode] * sol_t.size)
-        if sol.status == -1:
-            ok, message = False, f"solve_ivp failed after t = {t:.6g} s: {sol.message}"
-            break
-        if sol.status == 0:
-            break
-        # terminal event: restart at the earliest; every event whose theta level is reached there applies too
-        # (the zig-zag's switch coincides with its corner)
-        fired = [(te[0], i, ye[0]) for i, (te, ye) in enumerate(zip(sol.t_events, sol.y_events)) if te.size]
-        t_e, _, s = min(fired, key=lambda f: f[0])
-        s = np.array(s, dtype=float)
+        # restart at the event. Every event that fired there applies; so does every theta level reached there
+        # (the zig-zag's current switch coincides with its corner); theta is put exactly on the level.
+        s = np.array(dense(fired_at), dtype=float)
+        before = mode
         for i, ev in enumerate(evs):
-            if abs(s[10] - ev.level) <= 1e-9 * max(1.0, abs(ev.level)):
-                mode = _apply_event(loop, mode, kinds[i])
-                events.append((float(t_e), kinds[i], float(s[10])))
-        if t_e <= t:  # guard against an event re-firing at the restart
-            ok, message = False, f"event at t = {t_e:.6g} s did not advance time"
-            break
-        t = t_e
+            at_level = ev.level is not None and abs(s[10] - ev.level) <= 1e-9 * max(1.0, abs(ev.level))
+            if at_level or (i in roots and roots[i] <= fired_at + 1e-12 * max(1.0, fired_at)):
+                if ev.level is not None:
+                    s[10] = ev.level
+                mode = _apply_event(mode, ev.kind)
+                events.append((float(fired_at), ev.kind, float(s[10])))
+        if mode.piece != before.piece and not before.sliding:
+            # theta' of the new piece points back across the corner, that of the old piece forward: Filippov
+            # sliding, theta stays on the corner until one of the two rates changes sign
+            up = max(mode.piece, before.piece)
+            a, b = loop.theta_rate(s, up - 1), loop.theta_rate(s, up)
+            if a > 0 > b:
+                mode = Mode(up, mode.switched, True)
+                events.append((float(fired_at), "slide", float(s[10])))
+        t = fired_at
     wall = _time.perf_counter() - start
-    if states:
-        tt = np.asarray(times)
-        yy = np.concatenate(states, axis=1)
-        try:
-            columns = loop.sample(tt, yy, modes)
-        except ControlError as exc:  # cannot happen on accepted states, but never lose the trajectory
-            columns = {"state." + n: yy[i] for i, n in enumerate(STATE)}
-            ok, message = False, message or f"diagnostics failed: {exc}"
-    else:
-        tt, columns = np.zeros(0), {}
-    result = ReferenceResult(tt, columns, ok and bool(tt.size) and tt[-1] >= stop - 1e-9 * stop, message, nfev,
-                             wall, events)
+    tt = np.asarray(times)
+    yy = np.array(states).T
+    try:
+        columns = loop.sample(tt, yy, modes)
+    except ControlError as exc:  # cannot happen on accepted states, but never lose the trajectory
+        columns = {"state." + n: yy[i] for i, n in enumerate(STATE)}
+        ok, message = False, message or f"diagnostics failed: {exc}"
+    complete = ok and tt[-1] >= stop - 1e-9 * stop
+    result = ReferenceResult(tt, columns, complete, message, nfev, wall, events)
     if not ok and raise_on_failure:
-        raise ReferenceError(f"reference of case {case.name!r}: {message}", result)
+        raise ReferenceSolveError(f"reference of case {case.name!r}: {message}", result)
     return result
