@@ -124,3 +124,19 @@ def test_check_command(capsys, tmp_path):
     assert main(["check", "zigzag", "--results", str(bad)]) == 1
     assert "warning [Condition 1]" in capsys.readouterr().out
     assert main(["check", "circle"]) == 2
+
+
+def test_check_command_takes_a_users_hull(capsys):
+    """`vesselpf check sine --hull small_vessel.ssv` evaluates that hull, not the supply vessel."""
+    from pathlib import Path
+
+    from vesselpf.cli import main
+
+    small = Path(__file__).resolve().parents[1] / "examples" / "native_hull" / "small_vessel.ssv"
+    assert main(["check", "sine"]) == 0
+    supply = capsys.readouterr().out
+    assert main(["check", "sine", "--hull", str(small)]) == 0
+    theirs = capsys.readouterr().out
+    line = lambda out: next(l for l in out.splitlines() if l.strip().startswith("X_max"))
+    assert line(supply) != line(theirs)
+    assert main(["check", "sine", "--hull", str(small.with_name("missing.ssv"))]) == 2

@@ -190,12 +190,17 @@ def format_conditions(c: Conditions) -> str:
 
 
 def check_command(args) -> int:
-    """``vesselpf check sine|zigzag [--results CSV]``: print the conditions; exit 1 if Condition 1 fails."""
+    """``vesselpf check sine|zigzag [--results CSV] [--hull SSV]``: print the conditions; exit 1 if Condition 1 fails."""
     if args.case not in CASES:
         print(f"vesselpf check: unknown case {args.case!r}; choose one of {', '.join(CASES)}")
         return 2
     try:
-        c = evaluate_conditions(CASES[args.case], getattr(args, "results", None))
+        case = CASES[args.case]
+        if getattr(args, "hull", None):  # a user's hull (docs/own-hull.md): its matrices at the CG from an .ssv
+            from .swap import hull_from_ssv
+
+            case = case.with_(hull=hull_from_ssv(args.hull))
+        c = evaluate_conditions(case, getattr(args, "results", None))
     except ValueError as exc:
         print(f"vesselpf check: {exc}")
         return 2
