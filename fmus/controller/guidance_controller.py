@@ -149,11 +149,6 @@ class GuidanceController(VesselFmu):
         return self._out
 
     def step(self, t, dt):
-        bad = self.check_inputs()
-        if bad:
-            return bad
-        if not dt > 0:
-            return f"step size = {dt!r} must be positive"
         self.outputs()  # the law must be defined at the inputs the master used over this step (ControlError)
         meas, (Vx, Vy) = self.values(MEAS), self.values(("Vx_hat", "Vy_hat"))
         theta = self.controller.advance_theta(self._theta, meas, Vx, Vy, dt, self.value("max_substep"),

@@ -46,8 +46,5 @@ class OceanCurrent(VesselFmu):
         return self.values(("Vx1", "Vy1"))
 
     def step(self, t, dt):
-        bad = self.check_inputs()
-        if bad:
-            return bad
         self._latched = self.switched()
         return None

@@ -79,11 +79,6 @@ class CurrentObserver(VesselFmu):
         return self._rates
 
     def step(self, t, dt):
-        bad = self.check_inputs()
-        if bad:
-            return bad
-        if not dt > 0:
-            return f"step size = {dt!r} must be positive"
         meas = self.values(INPUTS)
         new = integrate(lambda s: observer_rhs(self.gains, s, *meas), self._state, dt, MAX_SUBSTEP)
         bad = first_non_finite(zip(STATE, new))

@@ -45,11 +45,6 @@ class VesselPlant(VesselFmu):
             self.hull = hull_from(self)
 
     def step(self, t, dt):
-        bad = self.check_inputs()
-        if bad:
-            return bad
-        if not dt > 0:
-            return f"step size = {dt!r} must be positive"
         force = generalized_force(self.hull, self.value("T_u"), self.value("T_r"))
         current = (self.value("V_x"), self.value("V_y"))
         new = integrate(lambda s: plant_rhs(self.hull, s, force, current), self._state, dt, self.value("max_substep"))

@@ -184,7 +184,8 @@ class VesselFmu(Fmi2Slave):
         """Build the model from the parameters; raise a core error (naming the parameter) if unusable."""
 
     def step(self, current_time: float, step_size: float) -> Optional[str]:
-        """Advance one communication step; return None on success or a failure message (state unchanged)."""
+        """Advance one communication step (inputs finite, step positive: checked before); return None on success
+        or a failure message (state unchanged)."""
         raise NotImplementedError
 
     # -- FMI callbacks (never raise) ----------------------------------------------------------------------------
@@ -204,7 +205,12 @@ class VesselFmu(Fmi2Slave):
         if self._config_error is not None:
             return self.fail("configuration", self._config_error)
         try:
-            message = self.step(current_time, step_size)
+            # every shell steps only finite inputs over a positive step
+            message = self.check_inputs()
+            if message is None and not step_size > 0:
+                message = f"step size = {step_size!r} must be positive"
+            if message is None:
+                message = self.step(current_time, step_size)
         except Exception as exc:  # noqa: BLE001 - see module docstring
             message = self._describe(exc)
         if message is not None:
