@@ -11,12 +11,7 @@ from vesselpf.verify import (
     compare, convergence, convergence_table, fitted_order, settled_errors, theory_checks, zoh_loop,
 )
 
-try:
-    from vesselpf.runner import simulate
-except ImportError:  # pragma: no cover - the runner is part of the package
-    simulate = None
-
-needs_runner = pytest.mark.skipif(simulate is None, reason="vesselpf.runner (the FMU co-simulation) is missing")
+from vesselpf.runner import simulate
 
 #: accuracy of the co-simulation at the case's default macro step (0.02 s), docs/verification.md: max distance
 #: to the reference over the first 300 s of the sine (transient included) and settled path error after 225 s
@@ -99,7 +94,6 @@ def test_convergence_study_reports_unstable_steps(sine300):
     assert table.count("\n") == len(rows) + 2 and "failed: at t = 0.4 s" in table
 
 
-@needs_runner
 def test_cosimulation_at_the_default_step(sine300):
     """The FMU co-simulation at the case's macro step: bit-for-bit the zero-order-hold loop of the core functions,
     and within the accuracy stated in docs/verification.md of the reference."""
@@ -126,3 +120,16 @@ def test_verify_command(capsys):
     assert "[FAIL] psi~, r~ converge" in out and "[ok] W non-increasing" in out
     assert main(["verify", "circle"]) == 2
     assert main(["verify", "sine", "--step", "-1"]) == 2
+
+
+#: the same for the zig-zag over its first 700 s (corner and current switch included), measured 2.85 m over 800 s
+DEFAULT_STEP_POSITION_ERROR_ZIGZAG = 3.5   # m
+
+
+def test_zigzag_cosimulation_at_the_default_step(zigzag700):
+    """The zig-zag co-simulation at the default step stays within its stated accuracy, through the switch."""
+    cos = simulate("zigzag", step=ZIGZAG.step, stop=700.0)
+    assert cos.complete
+    errs = compare(cos, zigzag700)
+    assert 0.0 < errs["position"] < DEFAULT_STEP_POSITION_ERROR_ZIGZAG, errs
+    assert errs["observer.Vx_hat"] < 0.05 and errs["observer.Vy_hat"] < 0.05, errs
