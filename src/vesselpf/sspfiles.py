@@ -141,6 +141,23 @@ def ssv_xml(name: str, params: Sequence[Param]) -> bytes:
     return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
 
 
+
+def component_element(elements, name: str, source: str, connectors, binding_files) -> "etree._Element":
+    """Append an FMU ``ssd:Component`` with its Real connectors (name, kind, unit) and parameter-set bindings."""
+    comp = etree.SubElement(elements, _q("ssd", "Component"), name=name, type=FMU_MIME, source=source)
+    conns = etree.SubElement(comp, _q("ssd", "Connectors"))
+    for cname, kind, unit in connectors:
+        c = etree.SubElement(conns, _q("ssd", "Connector"), name=cname, kind=kind)
+        real = etree.SubElement(c, _q("ssc", "Real"))
+        if unit:
+            real.set("unit", unit)
+    if binding_files:
+        pbs = etree.SubElement(comp, _q("ssd", "ParameterBindings"))
+        for fname in binding_files:
+            etree.SubElement(pbs, _q("ssd", "ParameterBinding"), type="application/x-ssp-parameter-set",
+                             source=fname)
+    return comp
+
 def ssd_xml(case: CaseStudy) -> bytes:
     """``SystemStructure.ssd`` of one case study."""
     root = etree.Element(_q("ssd", "SystemStructureDescription"),
@@ -154,18 +171,7 @@ def ssd_xml(case: CaseStudy) -> bytes:
         for c in comps:
             bindings[c].append(fname)
     for cname, (model, connectors) in COMPONENTS.items():
-        comp = etree.SubElement(elements, _q("ssd", "Component"), name=cname, type=FMU_MIME,
-                                source=f"resources/{model}.fmu")
-        conns = etree.SubElement(comp, _q("ssd", "Connectors"))
-        for name, kind, unit in connectors:
-            c = etree.SubElement(conns, _q("ssd", "Connector"), name=name, kind=kind)
-            real = etree.SubElement(c, _q("ssc", "Real"))
-            if unit:
-                real.set("unit", unit)
-        pbs = etree.SubElement(comp, _q("ssd", "ParameterBindings"))
-        for fname in bindings[cname]:
-            etree.SubElement(pbs, _q("ssd", "ParameterBinding"), type="application/x-ssp-parameter-set",
-                             source=fname)
+        component_element(elements, cname, f"resources/{model}.fmu", connectors, bindings[cname])
     connections = etree.SubElement(system, _q("ssd", "Connections"))
     for se, sc, ee, ec in CONNECTIONS:
         etree.SubElement(connections, _q("ssd", "Connection"), startElement=se, startConnector=sc,

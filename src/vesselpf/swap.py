@@ -32,7 +32,7 @@ from lxml import etree
 from . import __version__
 from .cases import CASES, CaseStudy
 from .osp import PARAMETER_SET
-from .sspfiles import (COMPONENTS, EXPERIMENT_ANNOTATION, FMU_MIME, NS, UNITS, VPF_NS, parameter_sets,
+from .sspfiles import (COMPONENTS, EXPERIMENT_ANNOTATION, NS, UNITS, VPF_NS, component_element, parameter_sets,
                        repository_ssp_dir, ssv_xml, validate)
 from .vessel import MATRIX_ENTRIES, Vessel, VesselError, cg_to_point
 
@@ -484,18 +484,7 @@ def system_files(plan: SwapPlan, case: CaseStudy, our_types: Dict[str, Dict[str,
     for cname, model, connectors in [(HULL, Path(plan.fmu_name).stem, plan.connectors)] + [
             (c, COMPONENTS[c][0], COMPONENTS[c][1]) for c in ("observer", "controller", "current")]:
         source = f"resources/{plan.fmu_name}" if cname == HULL else f"resources/{model}.fmu"
-        comp = etree.SubElement(elements, _q("ssd", "Component"), name=cname, type=FMU_MIME, source=source)
-        conns = etree.SubElement(comp, _q("ssd", "Connectors"))
-        for name, kind, unit in connectors:
-            c = etree.SubElement(conns, _q("ssd", "Connector"), name=name, kind=kind)
-            real = etree.SubElement(c, _q("ssc", "Real"))
-            if unit:
-                real.set("unit", unit)
-        if bindings[cname]:
-            pbs = etree.SubElement(comp, _q("ssd", "ParameterBindings"))
-            for fname in bindings[cname]:
-                etree.SubElement(pbs, _q("ssd", "ParameterBinding"), type="application/x-ssp-parameter-set",
-                                 source=fname)
+        component_element(elements, cname, source, connectors, bindings[cname])
     connections = etree.SubElement(system, _q("ssd", "Connections"))
     ours_wires = [Wire("observer", v, "controller", v)
                   for v in ("Vx_hat", "Vy_hat", "dVx_hat", "dVy_hat", "ddVx_known", "ddVy_known")]
