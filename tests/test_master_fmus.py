@@ -108,26 +108,33 @@ def build_fmu(kind: str, dest: Path, deps: Optional[Dict[str, str]] = None) -> T
     return Path(fmu), cls
 
 
-def set_dependencies(fmu: Path, deps: Dict[str, Optional[str]]) -> None:
-    """Rewrite the FMU's ModelStructure/Outputs with ``dependencies`` given by variable names."""
+def edit_model_description(fmu: Path, edit) -> None:
+    """Rewrite ``fmu`` in place with ``edit(root)`` applied to its modelDescription.xml (an lxml element)."""
     with zipfile.ZipFile(fmu) as zf:
         items = {n: zf.read(n) for n in zf.namelist()}
     root = etree.fromstring(items["modelDescription.xml"])
-    names = [v.get("name") for v in root.find("ModelVariables")]
-    index = {n: str(i + 1) for i, n in enumerate(names)}
-    for u in root.find("ModelStructure").find("Outputs"):
-        name = names[int(u.get("index")) - 1]
-        d = deps.get(name)
-        if d is None:
-            u.attrib.pop("dependencies", None)
-        else:
-            u.set("dependencies", " ".join(index[n] for n in d.split()))
+    edit(root)
     items["modelDescription.xml"] = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
     tmp = Path(str(fmu) + ".tmp")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
         for n, data in items.items():
             zf.writestr(n, data)
     os.replace(tmp, fmu)
+
+
+def set_dependencies(fmu: Path, deps: Dict[str, Optional[str]]) -> None:
+    """Rewrite the FMU's ModelStructure/Outputs with ``dependencies`` given by variable names."""
+    def edit(root):
+        names = [v.get("name") for v in root.find("ModelVariables")]
+        index = {n: str(i + 1) for i, n in enumerate(names)}
+        for u in root.find("ModelStructure").find("Outputs"):
+            d = deps.get(names[int(u.get("index")) - 1])
+            if d is None:
+                u.attrib.pop("dependencies", None)
+            else:
+                u.set("dependencies", " ".join(index[n] for n in d.split()))
+
+    edit_model_description(fmu, edit)
 
 
 # -- SSD writer for the tests ------------------------------------------------------------------------------------------

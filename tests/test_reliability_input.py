@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shutil
 import zipfile
 from pathlib import Path
@@ -13,7 +12,7 @@ from pathlib import Path
 import pytest
 from lxml import etree
 
-from test_master_fmus import build_fmu, write_ssd, write_ssv
+from test_master_fmus import build_fmu, edit_model_description, write_ssd, write_ssv
 from vesselpf.master import Simulation, SystemStructureError
 from vesselpf.runner import run_command
 
@@ -32,18 +31,12 @@ def fmus(tmp_path_factory):
 
 def patch_md(fmu: Path, attrs) -> None:
     """Set attributes of the type element (<Real>) of variables of ``fmu``'s model description."""
-    with zipfile.ZipFile(fmu) as zf:
-        items = {n: zf.read(n) for n in zf.namelist()}
-    root = etree.fromstring(items["modelDescription.xml"])
-    for sv in root.find("ModelVariables"):
-        for k, v in attrs.get(sv.get("name"), {}).items():
-            sv[0].set(k, v)
-    items["modelDescription.xml"] = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
-    tmp = Path(str(fmu) + ".tmp")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        for n, data in items.items():
-            zf.writestr(n, data)
-    os.replace(tmp, fmu)
+    def edit(root):
+        for sv in root.find("ModelVariables"):
+            for k, v in attrs.get(sv.get("name"), {}).items():
+                sv[0].set(k, v)
+
+    edit_model_description(fmu, edit)
 
 
 def make(folder: Path, fmus, gain="gain", params=None, ssv=None, connections=None, g_connectors=None) -> Path:

@@ -363,22 +363,14 @@ def check_parameter_values(spec: SystemSpec, parameters: Dict[str, Dict[str, Tup
                 raise SystemStructureError(f"{loc}: {origin}: '{name}' is not a variable of component '{cname}'")
             parse_value(var, vtype, text, f"{loc}: {origin}: parameter '{cname}.{name}'")
         comp = spec.components[cname]
+        def same_unit(var, given, what):
+            unit = _attr(var, "unit") if var is not None and given is not None else None
+            if unit is not None and given != unit:
+                raise SystemStructureError(f"{loc}: {what} '{given}', the FMU variable is in '{unit}' (units must "
+                                           f"match; no conversion is done)")
+
         for origin, values in comp.bindings:
             for pv in values:
-                var = variables.get(pv.name)
-                if var is None or pv.unit is None:
-                    continue
-                unit = _attr(var, "unit")
-                if unit is not None and pv.unit != unit:
-                    raise SystemStructureError(f"{loc}: {origin}: parameter '{cname}.{pv.name}' is given in "
-                                               f"'{pv.unit}', the FMU variable is in '{unit}' (units must match; "
-                                               f"no conversion is done)")
+                same_unit(variables.get(pv.name), pv.unit, f"{origin}: parameter '{cname}.{pv.name}' is given in")
         for k in comp.connectors:
-            var = variables.get(k.name)
-            if var is None or k.unit is None:
-                continue
-            unit = _attr(var, "unit")
-            if unit is not None and k.unit != unit:
-                raise SystemStructureError(f"{loc}: component '{cname}': connector '{k.name}' has unit '{k.unit}', "
-                                           f"the FMU variable is in '{unit}' (units must match; no conversion is "
-                                           f"done)")
+            same_unit(variables.get(k.name), k.unit, f"component '{cname}': connector '{k.name}' has unit")
