@@ -207,38 +207,30 @@ class ComponentInstance:
             raise SystemStructureError(f"{origin}: parameter '{self.name}.{name}' = {text!r}: {exc}") from None
         return value
 
-    def real_getter(self, names: Sequence[str]):
-        """A fast ``get() -> ctypes array`` of the Real variables ``names``."""
+    def _real_call(self, function: str, names: Sequence[str]):
+        """``(call, values)``: ``call()`` runs fmi2GetReal/fmi2SetReal on ``names`` with the ctypes array ``values``."""
         from fmpy.fmi2 import fmi2Real, fmi2ValueReference
 
         n = len(names)
         vrs = (fmi2ValueReference * n)(*[self.info.variables[v].vr for v in names])
         values = (fmi2Real * n)()
-        fn, comp = self.fmu._functions["fmi2GetReal"], self.fmu.component
+        fn, comp = self.fmu._functions[function], self.fmu.component
 
-        def get():
+        def call():
             status = fn(comp, vrs, n, values)
             if status > 1:
-                raise RuntimeError(f"fmi2GetReal returned status {status} ({_STATUS[min(status, 5)]})")
+                raise RuntimeError(f"{function} returned status {status} ({_STATUS[min(status, 5)]})")
             return values
 
-        return get
+        return call, values
+
+    def real_getter(self, names: Sequence[str]):
+        """A fast ``get() -> ctypes array`` of the Real variables ``names``."""
+        return self._real_call("fmi2GetReal", names)[0]
 
     def real_setter(self, names: Sequence[str]):
         """A fast ``set(ctypes array)`` for the Real variables ``names`` and the array to fill."""
-        from fmpy.fmi2 import fmi2Real, fmi2ValueReference
-
-        n = len(names)
-        vrs = (fmi2ValueReference * n)(*[self.info.variables[v].vr for v in names])
-        values = (fmi2Real * n)()
-        fn, comp = self.fmu._functions["fmi2SetReal"], self.fmu.component
-
-        def set_():
-            status = fn(comp, vrs, n, values)
-            if status > 1:
-                raise RuntimeError(f"fmi2SetReal returned status {status} ({_STATUS[min(status, 5)]})")
-
-        return set_, values
+        return self._real_call("fmi2SetReal", names)
 
     def getter(self, names: Sequence[str]):
         """``get() -> list of float`` for output variables of any numeric type (for recording)."""
