@@ -113,11 +113,11 @@ class Controller:
         stand still while the path point advances, which biases x_b/p by about -theta' dt / 2 (docs/master.md).
         """
         x0, y0, psi0, u, v, r = meas_cg
+        last = [None, meas_cg]  # (tau, pose) of the last prediction: RK4's two midpoint stages share their tau
 
-        def rate(state):
-            tau, th = state
-            if not predict:
-                return (1.0, self.theta_rate(th, meas_cg, Vx_hat, Vy_hat))
+        def pose(tau):
+            if tau == last[0]:
+                return last[1]
             psi = psi0 + r * tau
             # closed-form integral of the kinematics at constant u_r, v_r, r and V_hat
             if abs(r) > 1e-12:
@@ -127,7 +127,12 @@ class Controller:
                 sx, cx = tau * math.cos(psi0), tau * math.sin(psi0)
             x = x0 + u * sx - v * cx + Vx_hat * tau
             y = y0 + u * cx + v * sx + Vy_hat * tau
-            return (1.0, self.theta_rate(th, (x, y, psi, u, v, r), Vx_hat, Vy_hat))
+            last[0], last[1] = tau, (x, y, psi, u, v, r)
+            return last[1]
+
+        def rate(state):
+            tau, th = state
+            return (1.0, self.theta_rate(th, pose(tau) if predict else meas_cg, Vx_hat, Vy_hat))
 
         _, theta = integrate(rate, (0.0, theta), dt, max_substep)
         return theta
@@ -167,7 +172,8 @@ class Controller:
         out = ControlOutput(
             *forces, t.theta_dot, t.x_bp, t.y_bp, t.psi_d, psi_tilde, t.r_d, r_tilde, t.C_r, t.g, t.delta, t.VT, t.VN, p
         )
-        for name, value in zip(ControlOutput._fields[:-1], out[:-1]):
-            if not math.isfinite(value):
-                raise ControlError(name, value, "not finite")
+        if not math.isfinite(sum(out[:-1])):  # one test in the usual case; then name the culprit
+            for name, value in zip(ControlOutput._fields[:-1], out[:-1]):
+                if not math.isfinite(value):
+                    raise ControlError(name, value, "not finite")
         return out

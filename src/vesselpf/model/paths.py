@@ -11,6 +11,8 @@ import math
 from collections.abc import Sequence
 from typing import NamedTuple
 
+_TWO_PI = 2 * math.pi
+
 
 class PathPoint(NamedTuple):
     """Point of a path at one arc length: position, heading, curvature and its arc-length derivative."""
@@ -77,6 +79,10 @@ class SinePath(Path):
         )
         self.x_end = float(x_end)
         self.length = self.arc_length(self.x_end)
+        # constants of point(), each the same product as in the formulas it replaces (identical bits)
+        self._two_k = 2.0 * self.k
+        self._c2 = -self.amplitude * self.k * self.k  # y'' / sin(k x)
+        self._c3 = self._c2 * self.k  # y''' / cos(k x)
 
     def _speed_w(self, w: float) -> float:
         return math.sqrt(1.0 + self.ak * self.ak * 0.5 * (1.0 + math.cos(w)))
@@ -115,17 +121,32 @@ class SinePath(Path):
         return x - (self.arc_length(x) - theta) / self.dsdx(x)
 
     def point(self, theta: float) -> PathPoint:
-        x = self.x_of_theta(theta)
+        # x_of_theta, arc_length, dsdx and the series inlined (this runs several times per macro step)
+        sin, cos = math.sin, math.cos
+        w = _TWO_PI * theta / self._period_s
+        s1, s0, c2, total = sin(w), 0.0, 2.0 * cos(w), 0.0
+        for coef in self._b:
+            total += coef * s1
+            s1, s0 = c2 * s1 - s0, s1
+        x = theta / self._s0 + total
+        w = self._two_k * x
+        s1, s0, c2, total = sin(w), 0.0, 2.0 * cos(w), 0.0
+        for coef in self._a:
+            total += coef * s1
+            s1, s0 = c2 * s1 - s0, s1
+        ak = self.ak
+        d = ak * cos(self.k * x)
+        x = x - (self._s0 * x + total - theta) / math.sqrt(1.0 + d * d)
         kx = self.k * x
-        s, c = math.sin(kx), math.cos(kx)
-        A, k = self.amplitude, self.k
-        d1 = A * k * c  # y'
-        d2 = -A * k * k * s  # y''
-        d3 = -A * k * k * k * c  # y'''
+        s, c = sin(kx), cos(kx)
+        d1 = ak * c  # y'
+        d2 = self._c2 * s  # y''
+        d3 = self._c3 * c  # y'''
         q = 1.0 + d1 * d1
-        kappa = d2 / q**1.5
-        dkappa_dx = d3 / q**1.5 - 3.0 * d1 * d2 * d2 / q**2.5
-        return PathPoint(x, A * s, math.atan(d1), kappa, dkappa_dx / math.sqrt(q))
+        q15 = q**1.5
+        kappa = d2 / q15
+        dkappa_dx = d3 / q15 - 3.0 * d1 * d2 * d2 / q**2.5
+        return PathPoint(x, self.amplitude * s, math.atan(d1), kappa, dkappa_dx / math.sqrt(q))
 
     def max_curvature(self) -> float:
         """max |kappa| = A k^2, reached where the sine peaks."""
