@@ -131,6 +131,7 @@ class GuidanceController(VesselFmu):
         self._theta = 0.0
         self._out = None  # cached outputs for the current theta and inputs (None: to compute)
         self.controller = None
+        self._built_for = None  # the parameter values the controller was built from
         self.output(
             "theta",
             lambda: self._theta,
@@ -147,8 +148,11 @@ class GuidanceController(VesselFmu):
         path = make_path(self.value("path"), **options)
         return Controller(hull_from(self), path, ControllerGains(**{n: self.value(n) for n in GAINS}))
 
+    def _build_key(self) -> tuple:
+        return tuple(self.value(n) for n in self._parameters)
+
     def configure(self):
-        self.controller = self._build()
+        self.controller, self._built_for = self._build(), self._build_key()
         h = self.value("max_substep")
         if not h > 0:
             raise ValueError(f"parameter max_substep = {h!r} must be positive")
@@ -157,8 +161,8 @@ class GuidanceController(VesselFmu):
 
     def restored(self):
         self._out = None
-        if self._config_error is None:
-            self.controller = self._build()
+        if self._config_error is None and self._build_key() != self._built_for:  # rebuild only if parameters differ
+            self.controller, self._built_for = self._build(), self._build_key()
 
     def inputs_changed(self):
         self._out = None

@@ -4,7 +4,7 @@ from dataclasses import fields
 
 from vesselpf.fmu.shell import VesselFmu, first_non_finite
 from vesselpf.model.integrate import integrate
-from vesselpf.model.observer import ObserverGains, estimate, initial_state, observer_rhs
+from vesselpf.model.observer import Estimate, ObserverGains, estimate, initial_state, observer_rhs
 
 INPUTS = ("x", "y", "psi", "u_r", "v_r")
 STATE = ("x_hat", "y_hat", "Vx_hat", "Vy_hat")
@@ -30,7 +30,7 @@ class CurrentObserver(VesselFmu):
         "Ocean-current observer COG-eq:obs (estimate set to the measured position and zero current at "
         "initialization, eq:estim); vesselpf, after Belleter et al."
     )
-    internal_state = ("_state", "_rates")
+    internal_state = ("_state",)  # the cached rates are recomputed from the state and inputs after a restore
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -83,8 +83,14 @@ class CurrentObserver(VesselFmu):
                 initial_depends=("x",) if i == 0 else ("y",) if i == 1 else (),
             )
         for name, (unit, what, deps) in RATES.items():
+            index = Estimate._fields.index(name)
             self.output(
-                name, (lambda name=name: self.rates()[name]), unit, what, depends=deps, initial_depends=deps + GAINS
+                name,
+                (lambda i=index: self.rates()[i]),
+                unit,
+                what,
+                depends=deps,
+                initial_depends=deps + GAINS,
             )
 
     def configure(self):
@@ -96,6 +102,7 @@ class CurrentObserver(VesselFmu):
         self._rates = None
 
     def restored(self):
+        self._rates = None
         if self._config_error is None:
             self.gains = ObserverGains(**{n: self.value(n) for n in GAINS}).validate()
 
@@ -108,8 +115,7 @@ class CurrentObserver(VesselFmu):
             bad = self.check_inputs()
             if bad:
                 raise ValueError(bad)
-            est = estimate(self.gains, self._state, *self.values(INPUTS))._asdict()
-            self._rates = {name: est[name] for name in RATES}
+            self._rates = estimate(self.gains, self._state, *self.values(INPUTS))
         return self._rates
 
     def step(self, t, dt):

@@ -95,6 +95,8 @@ class VesselFmu(Fmi2Slave):
         self._last_out: dict[str, float] = {}  # last good value of each output (0 before the first one)
         self._in_init = True  # until exitInitializationMode: outputs follow the values set so far
         self._configured = False  # configure() ran on the current parameters and inputs
+        self._real_get: dict[int, Callable[[], float]] = {}  # value reference -> getter of a Real variable
+        self._real_set: dict[int, tuple[str, bool]] = {}  # value reference -> (name, is an input)
 
     # -- declaring variables ------------------------------------------------------------------------------------
     def _store(self, name: str, unit: str) -> None:
@@ -110,7 +112,7 @@ class VesselFmu(Fmi2Slave):
         self._values[name] = int(start) if integer else float(start)
         self._parameters.append(name)
         kind = Integer if integer else Real
-        self.register_variable(
+        self._register(
             kind(
                 name,
                 causality=Fmi2Causality.parameter,
@@ -119,7 +121,8 @@ class VesselFmu(Fmi2Slave):
                 description=description,
                 getter=lambda: self._values[name],
                 setter=lambda v: self._set_value(name, v),
-            )
+            ),
+            False,
         )
 
     def input(self, name: str, start: float, unit: str, description: str) -> None:
@@ -128,7 +131,7 @@ class VesselFmu(Fmi2Slave):
         self._values[name] = float(start)
         self._inputs.append(name)
         self._input_set.add(name)
-        self.register_variable(
+        self._register(
             Real(
                 name,
                 causality=Fmi2Causality.input,
@@ -136,7 +139,8 @@ class VesselFmu(Fmi2Slave):
                 description=description,
                 getter=lambda: self._values[name],
                 setter=lambda v: self._set_value(name, v),
-            )
+            ),
+            True,
         )
 
     def output(
@@ -157,7 +161,7 @@ class VesselFmu(Fmi2Slave):
         if initial_depends is not None:
             self._initial_deps[name] = tuple(initial_depends)
         self._last_out[name] = 0.0
-        self.register_variable(
+        self._register(
             Real(
                 name,
                 causality=Fmi2Causality.output,
@@ -165,8 +169,36 @@ class VesselFmu(Fmi2Slave):
                 description=description,
                 variability=Fmi2Variability.discrete if discrete else Fmi2Variability.continuous,
                 getter=lambda: self._get_output(name, getter),
-            )
+            ),
+            None,
         )
+
+    def _register(self, var, is_input: bool | None) -> None:
+        """Register ``var`` with pythonfmu and in the fast Real get/set tables (``is_input`` None: not settable)."""
+        self.register_variable(var)
+        if isinstance(var, Real):
+            self._real_get[var.value_reference] = var.getter
+            if is_input is not None:
+                self._real_set[var.value_reference] = (var.name, is_input)
+
+    # -- fast fmi2GetReal / fmi2SetReal (pythonfmu calls these by name) ---------------------------------------------
+    def get_real(self, vrs):
+        """Values of Real variables (pythonfmu's version tests each variable's type and converts on every call)."""
+        get = self._real_get
+        return [get[vr]() for vr in vrs]
+
+    def set_real(self, vrs, values):
+        """Set Real variables; the shell's :meth:`inputs_changed` runs once per call, not once per value."""
+        table, store = self._real_set, self._values
+        changed = False
+        for vr, value in zip(vrs, values):
+            name, is_input = table[vr]
+            store[name] = value
+            changed = changed or is_input
+        if self._in_init:
+            self._configured = False
+        if changed:
+            self.inputs_changed()
 
     def _get_output(self, name: str, getter: Callable[[], float]) -> float:
         """Value of an output; on failure or a non-finite value: log once, return its last good value."""
