@@ -73,6 +73,15 @@ class ControlOutput(NamedTuple):
     path: PathPoint
 
 
+class Sensitivity(NamedTuple):
+    """First-order dependence of the commands on the measured velocities at the CG (:data:`plant.SENSITIVITIES`)."""
+
+    dT_u_du_r: float
+    dT_u_dv_r: float
+    dT_u_dr: float
+    dT_r_dr: float
+
+
 #: outputs of the path point at theta: ``PathPoint`` field -> output name
 PATH_OUTPUTS = {"x": "x_path", "y": "y_path", "gamma": "gamma_path", "kappa": "kappa_path"}
 
@@ -136,6 +145,23 @@ class Controller:
 
         _, theta = integrate(rate, (0.0, theta), dt, max_substep)
         return theta
+
+    def sensitivities(self, meas_cg) -> Sensitivity:
+        """d(T_u, T_r)/d(u_r, v_r, r) at the measured CG motion, for a plant that expands the held commands in its
+        velocities within a step (``plant.expanded_commands``). Exact for T_u (``COG-eq:tauu`` depends on the
+        velocities only; v_r at the pivot is v_r + eps r). For T_r the part of ``COG-eq:tau_rgl`` that acts on r
+        directly, the damping -k1 r and the cancelled -F_r; the guidance terms (r_d, its feedforward, C_r psi~)
+        count as held, as they do under a zero-order hold."""
+        _, _, _, u, v, r = cg_to_point(meas_cg, self.eps)
+        m, eps = self.model, self.eps
+        dFu_dv, dFu_dr = m.dF_ur(v, r)
+        _, dFr_dv, dFr_dr = m.dF_r(u, v, r)
+        return Sensitivity(
+            (m.hull.d11 / m.hull.m11 - self.gains.k_u) / m.gain_u,
+            -dFu_dv / m.gain_u,
+            -(dFu_dr + eps * dFu_dv) / m.gain_u,
+            -(dFr_dr + eps * dFr_dv + self.gains.k1) / m.gain_r,
+        )
 
     def evaluate(self, theta: float, meas_cg, est: CurrentEstimate) -> ControlOutput:
         """All outputs at one instant; ``meas_cg`` = (x, y, psi, u_r, v_r, r) at the CG, ``est`` the observer's.
