@@ -150,6 +150,20 @@ class PivotModel:
             + (h.m23 * (h.d23 + h.m11 * u) - h.m22 * (h.d33 + h.m23 * u)) * r
         ) / self.det
 
+    def dF_ur(self, v, r) -> tuple[float, float]:
+        """(dF_ur/dv_r, dF_ur/dr) of the surge Coriolis term."""
+        h = self.hull
+        return h.m22 * r / h.m11, (h.m22 * v + 2.0 * h.m23 * r) / h.m11
+
+    def dF_r(self, u, v, r) -> Vec3:
+        """(dF_r/du_r, dF_r/dv_r, dF_r/dr) of the yaw dynamics ``COG-eq:rdot``."""
+        h = self.hull
+        return (
+            (-h.m22 * (h.m22 - h.m11) * v + (h.m23 * h.m11 - h.m22 * h.m23) * r) / self.det,
+            (h.m23 * h.d22 - h.m22 * (h.d32 + (h.m22 - h.m11) * u)) / self.det,
+            (h.m23 * (h.d23 + h.m11 * u) - h.m22 * (h.d33 + h.m23 * u)) / self.det,
+        )
+
     def accelerations(self, u, v, r, tau_u, tau_r) -> Vec3:
         """(u_r', v_r', r') of ``COG-eq:urdot``-``COG-eq:rdot``."""
         h = self.hull

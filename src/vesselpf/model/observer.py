@@ -87,6 +87,46 @@ def estimate(k: ObserverGains, state, x, y, psi, u, v) -> Estimate:
     return Estimate(xh, yh, Vxh, Vyh, dx, dy, dVx, dVy, -k.kx2 * k.kx1 * ex, -k.ky2 * k.ky1 * ey)
 
 
+def held_turn(psi: float, r: float, dt: float) -> tuple[float, float]:
+    """(int cos psi, int sin psi) over [0, dt] for psi(t) = psi + r t: the kinematics at a held yaw rate, in the
+    form 2 sin(r dt / 2) / r (cos, sin)(psi + r dt / 2), exact and free of cancellation as r -> 0."""
+    half = 0.5 * r * dt
+    scale = dt * (math.sin(half) / half if abs(half) > 1e-8 else 1.0 - half * half / 6.0)
+    mid = psi + half
+    return scale * math.cos(mid), scale * math.sin(mid)
+
+
+def _decay_integrals(k: float, dt: float) -> tuple[float, float, float]:
+    """(e^-k dt, int_0^dt e^-k t dt, int_0^dt (1 - e^-k t) dt) without cancellation for small k dt."""
+    a = k * dt
+    f = math.exp(-a)
+    one_minus = -math.expm1(-a)
+    rest = (a + math.expm1(-a)) / k if a > 1e-3 else dt * a * (0.5 - a / 6.0 + a * a / 24.0)
+    return f, one_minus / k, rest
+
+
+def predicted_step(k: ObserverGains, state, x, y, psi, u, v, r, dt: float):
+    """The observer ``COG-eq:obs`` over one communication step with the measured pose carried along between samples.
+
+    Between samples the measurement is predicted by the observer's own kinematics at the held velocities and yaw
+    rate, (x, y)' = R(psi) [u_r, v_r] + V_hat, psi' = r: the prediction and the estimate then move alike, the
+    innovation x - x_hat decays as e^(-k_x1 t) and V_hat integrates k_x2 times it, all in closed form. Only the sample
+    at the next communication point brings new information, so a long step loses nothing to a held (stale) pose.
+    """
+    xh, yh, Vxh, Vyh = state
+    cx, sx = held_turn(psi, r, dt)
+    dx = u * cx - v * sx  # int R(psi) nu_r: x component
+    dy = u * sx + v * cx
+    ex, ey = x - xh, y - yh
+    fx, gx, rx = _decay_integrals(k.kx1, dt)
+    fy, gy, ry = _decay_integrals(k.ky1, dt)
+    Vx1 = Vxh + k.kx2 * ex * gx
+    Vy1 = Vyh + k.ky2 * ey * gy
+    x_pred = x + dx + Vxh * dt + k.kx2 * ex * rx / k.kx1  # int V_hat dt = V_hat dt + k_x2 e int (1 - e^-k1 t)/k1
+    y_pred = y + dy + Vyh * dt + k.ky2 * ey * ry / k.ky1
+    return (x_pred - ex * fx, y_pred - ey * fy, Vx1, Vy1)
+
+
 def lyapunov_W(k: ObserverGains, state, x, y, Vx, Vy) -> float:
     """W = x~^2 + y~^2 + V~_x^2 / k_x2 + V~_y^2 / k_y2 of section ``COG-subsec:obs`` (non-increasing)."""
     xh, yh, Vxh, Vyh = state

@@ -11,6 +11,8 @@ from .hull import Vec3, Vessel
 
 #: the plant's state (and its FMU's outputs), at the CG: position, heading, velocity relative to the water
 STATE = ("x", "y", "psi", "u_r", "v_r", "r")
+#: first-order dependence of the commands on the plant's velocities at the CG (controller outputs, plant inputs)
+SENSITIVITIES = ("dT_u_du_r", "dT_u_dv_r", "dT_u_dr", "dT_r_dr")
 
 
 def kinematics(u, v, psi, Vx, Vy, ops=math):
@@ -46,3 +48,66 @@ def plant_rhs(h: Vessel, state, force: Vec3, current: tuple[float, float]):
     xd, yd = kinematics(u, v, psi, current[0], current[1])
     du, dv, dr = relative_acceleration(h, (u, v, r), force)
     return (xd, yd, r, du, dv, dr)
+
+
+def expanded_commands(thrust: float, rudder: float, sens, state, state0) -> tuple[float, float]:
+    """(T_u, T_r) held from the last communication point (plant state ``state0``), expanded to first order in the
+    change of the velocities since then: T_u + dT_u/du_r du_r + dT_u/dv_r dv_r + dT_u/dr dr, T_r + dT_r/dr dr
+    (``sens`` as :data:`SENSITIVITIES`). A plant stepping with it closes the commands' fast velocity feedback
+    inside its own step (docs/master.md)."""
+    du, dv, dr = state[3] - state0[3], state[4] - state0[4], state[5] - state0[5]
+    return thrust + sens[0] * du + sens[1] * dv + sens[2] * dr, rudder + sens[3] * dr
+
+
+def feedback_rate(h: Vessel, sens) -> float:
+    """|rate| [1/s] of the fastest mode the expanded commands add: the yaw-rate feedback (M^-1 B)_r,T_r dT_r/dr and the
+    surge feedback b11/m11 dT_u/du_r (RK4 substeps stay stable for rate x substep below 2.78)."""
+    det = h.m22 * h.m33 - h.m23 * h.m32
+    yaw = (h.m22 * h.b32 - h.m32 * h.b22) / det
+    return abs(yaw * sens[3]) + abs(h.b11 / h.m11 * sens[0])
+
+
+def held_rhs(h: Vessel, thrust: float, rudder: float, current, sens=None, state0=None):
+    """The plant's state equation over one communication step as one function of the state, with the hull's
+    constants bound: ``plant_rhs(h, s, generalized_force(h, *commands), current)`` with the held commands, or with
+    ``expanded_commands`` if ``sens`` (at ``state0``) is given and nonzero. Same arithmetic, operation for
+    operation (identical bits, tested), without the calls: the plant FMU evaluates it four times per RK4 substep."""
+    m11, m22, m23, m32, m33 = h.m11, h.m22, h.m23, h.m32, h.m33
+    d11, d22, d23, d32, d33 = h.d11, h.d22, h.d23, h.d32, h.d33
+    b11, b22, b32 = h.b11, h.b22, h.b32
+    det = m22 * m33 - m23 * m32
+    Vx, Vy = current
+    cos, sin = math.cos, math.sin
+
+    def accelerations(u, v, r, X, Y, N, psi):
+        c, sn = cos(psi), sin(psi)
+        a = m22 * v + m23 * r
+        f0 = X - (-a * r) - d11 * u
+        f1 = Y - m11 * u * r - d22 * v - d23 * r
+        f2 = N - (a * u - m11 * u * v) - d32 * v - d33 * r
+        return (
+            u * c - v * sn + Vx,
+            u * sn + v * c + Vy,
+            r,
+            f0 / m11,
+            (m33 * f1 - m23 * f2) / det,
+            (m22 * f2 - m32 * f1) / det,
+        )
+
+    if sens is None or not any(sens):
+        X, Y, N = b11 * thrust, b22 * rudder, b32 * rudder
+
+        def rhs(s):
+            return accelerations(s[3], s[4], s[5], X, Y, N, s[2])
+
+        return rhs
+    k0, k1, k2, k3 = sens
+    u0, v0, r0 = state0[3], state0[4], state0[5]
+
+    def rhs_expanded(s):
+        u, v, r = s[3], s[4], s[5]
+        du, dv, dr = u - u0, v - v0, r - r0
+        tu, tr = thrust + k0 * du + k1 * dv + k2 * dr, rudder + k3 * dr
+        return accelerations(u, v, r, b11 * tu, b22 * tr, b32 * tr, s[2])
+
+    return rhs_expanded
