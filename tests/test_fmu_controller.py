@@ -34,7 +34,8 @@ C_R_NEGATIVE = dict(x=-495.3, y=443.3, psi=2.3, u_r=9.7, v_r=-0.7, r=0.9, Vx_hat
 def core_outputs(ctrl, theta, inputs):
     """The core's value of every output the FMU declares (model names are the FMU's variable names)."""
     est = CurrentEstimate(*(inputs[n] for n in EST))
-    return dict(output_items(ctrl.evaluate(theta, tuple(inputs[n] for n in MEAS), est)))
+    meas = tuple(inputs[n] for n in MEAS)
+    return dict(output_items(ctrl.evaluate(theta, meas, est))) | ctrl.sensitivities(meas)._asdict()
 
 
 def test_standalone_defaults(built_fmus):

@@ -7,7 +7,7 @@ import pytest
 from fmpy import simulate_fmu
 
 from vesselpf.model.integrate import integrate
-from vesselpf.model.observer import ObserverGains, estimate, initial_state, observer_rhs
+from vesselpf.model.observer import ObserverGains, estimate, initial_state, observer_rhs, predicted_step
 
 STATE = ["x_hat", "y_hat", "Vx_hat", "Vy_hat"]
 RATES = ["dx_hat", "dy_hat", "dVx_hat", "dVy_hat", "ddVx_known", "ddVy_known"]
@@ -22,11 +22,13 @@ def test_standalone_defaults(built_fmus):
     assert res["Vx_hat"][-1] == pytest.approx(-1.0, abs=1e-3) and abs(res["Vy_hat"][-1]) < 1e-9
 
 
-def test_reproduces_the_core(built_fmus, open_fmu):
+@pytest.mark.parametrize("predict", [0, 1])
+def test_reproduces_the_core(built_fmus, open_fmu, predict):
+    """doStep is RK4 with the inputs held (predict_pose = 0) or observer.predicted_step (1, the default)."""
     gains = ObserverGains(kx1=0.8, ky1=1.2, kx2=0.2, ky2=0.05)
     fmu = open_fmu(built_fmus["observer"])
     meas = dict(x=12.0, y=190.0, psi=1.2, u_r=4.0, v_r=-0.3)
-    fmu.initialize(kx1=0.8, ky1=1.2, kx2=0.2, ky2=0.05, **meas)
+    fmu.initialize(kx1=0.8, ky1=1.2, kx2=0.2, ky2=0.05, predict_pose=predict, r=0.03, **meas)
     state = initial_state(12.0, 190.0)
     assert fmu.get(*STATE) == list(state)
     for h, new in ((0.02, dict(x=12.5)), (0.5, dict(y=191.0, psi=1.1)), (0.013, dict(u_r=4.2, v_r=0.1))):
@@ -42,7 +44,10 @@ def test_reproduces_the_core(built_fmus, open_fmu):
             want.ddVy_known,
         ]
         assert fmu.step(h) == 0
-        state = integrate(lambda s: observer_rhs(gains, s, *(meas[n] for n in INPUTS)), state, h, 0.01)
+        if predict:
+            state = predicted_step(gains, state, *(meas[n] for n in INPUTS), 0.03, h)
+        else:
+            state = integrate(lambda s: observer_rhs(gains, s, *(meas[n] for n in INPUTS)), state, h, 0.01)
         assert fmu.get(*STATE) == list(state)
     assert fmu.errors() == []
 

@@ -8,7 +8,14 @@ from fmpy import simulate_fmu
 
 from vesselpf.model.hull import SUPPLY_VESSEL, Vessel
 from vesselpf.model.integrate import integrate
-from vesselpf.model.plant import generalized_force, plant_rhs
+from vesselpf.model.plant import (
+    SENSITIVITIES,
+    expanded_commands,
+    feedback_rate,
+    generalized_force,
+    held_rhs,
+    plant_rhs,
+)
 
 STATE = ["x", "y", "psi", "u_r", "v_r", "r"]
 
@@ -43,9 +50,42 @@ def test_hull_parameters_are_used(built_fmus, open_fmu):
     fmu.set(T_u=1e5, T_r=0.1)
     assert fmu.step(1.0) == 0
     want = integrate(
-        lambda s: plant_rhs(hull, s, generalized_force(hull, 1e5, 0.1), (0.0, 0.0)), (0, 0, 0, 1.0, 0, 0), 1.0, 0.01
+        lambda s: plant_rhs(hull, s, generalized_force(hull, 1e5, 0.1), (0.0, 0.0)), (0, 0, 0, 1.0, 0, 0), 1.0, 0.05
     )
-    assert fmu.get(*STATE) == list(want)
+    assert fmu.get(*STATE) == list(want)  # max_substep 0.05 by default
+
+
+def test_expanded_commands_within_the_step(built_fmus, open_fmu):
+    """With the command sensitivities connected the plant steps held_rhs (commands expanded in its velocities),
+    with RK4 substeps short enough for the feedback they add (2.5 / feedback_rate)."""
+    fmu = open_fmu(built_fmus["plant"])
+    start = dict(x0=10.0, y0=-3.0, psi0=0.4, u0=2.0, v0=-0.1, r0=0.002)
+    fmu.initialize(**start)
+    sens = dict(dT_u_du_r=-6.3e5, dT_u_dv_r=-1e4, dT_u_dr=2e5, dT_r_dr=-4000.0)
+    inputs = dict(T_u=3e5, T_r=0.05, V_x=-0.4, V_y=1.0, **sens)
+    fmu.set(**inputs)
+    state = tuple(start[k] for k in ("x0", "y0", "psi0", "u0", "v0", "r0"))
+    k = tuple(sens[n] for n in SENSITIVITIES)
+    substep = min(0.05, 2.5 / feedback_rate(SUPPLY_VESSEL, k))
+    assert substep < 0.05
+    for h in (0.5, 0.02):
+        assert fmu.step(h) == 0
+        state = integrate(held_rhs(SUPPLY_VESSEL, 3e5, 0.05, (-0.4, 1.0), k, state), state, h, substep)
+        assert fmu.get(*STATE) == list(state)
+    assert fmu.errors() == []
+
+
+def test_held_rhs_is_plant_rhs_bit_for_bit():
+    """held_rhs is the composition plant_rhs(generalized_force(expanded_commands)) with the calls removed."""
+    rng = np.random.default_rng(3)
+    for i in range(2000):
+        s = tuple(rng.uniform(-3, 3, 6) * (1000, 1000, 1, 1, 1, 1))
+        s0 = tuple(rng.uniform(-3, 3, 6))
+        thrust, rudder, cur = rng.uniform(-1e7, 1e7), rng.uniform(-100, 100), tuple(rng.uniform(-1, 1, 2))
+        sens = tuple(rng.uniform(-1e6, 1e6, 3)) + (rng.uniform(-3e3, 0),) if i % 2 else None
+        commands = expanded_commands(thrust, rudder, sens, s, s0) if sens else (thrust, rudder)
+        want = plant_rhs(SUPPLY_VESSEL, s, generalized_force(SUPPLY_VESSEL, *commands), cur)
+        assert held_rhs(SUPPLY_VESSEL, thrust, rudder, cur, sens, s0)(s) == want
 
 
 def _assert_one_error(fmu, *words):

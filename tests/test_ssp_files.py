@@ -10,6 +10,7 @@ from lxml import etree
 
 from vesselpf.cases import CASES, load_case
 from vesselpf.master.ssd import read_system
+from vesselpf.model.plant import SENSITIVITIES
 from vesselpf.ssp import systems, write
 from vesselpf.ssp.standard import SSD_NAME
 
@@ -76,7 +77,8 @@ def test_structure_is_in_the_interoperable_subset_and_wired(case):
         "ddVx_known",
         "ddVy_known",
     }
-    assert {v for s, v, e, _ in wiring if s == "plant" and e == "observer"} == {"x", "y", "psi", "u_r", "v_r"}
+    assert {v for s, v, e, _ in wiring if s == "plant" and e == "observer"} == {"x", "y", "psi", "u_r", "v_r", "r"}
+    assert {v for s, v, e, _ in wiring if s == "controller" and e == "plant"} == {"T_u", "T_r", *SENSITIVITIES}
     for comp in root.iter("{*}Component"):  # ParameterBindings after the Connectors
         tags = [etree.QName(ch).localname for ch in comp]
         assert tags.index("ParameterBindings") > tags.index("Connectors")

@@ -9,7 +9,7 @@ import math
 from dataclasses import fields
 
 from vesselpf.fmu.shell import VesselFmu, declare_hull, hull_from
-from vesselpf.model.control import PATH_OUTPUTS, Controller, ControllerGains, ControlOutput
+from vesselpf.model.control import PATH_OUTPUTS, Controller, ControllerGains, ControlOutput, Sensitivity
 from vesselpf.model.hull import SUPPLY_VESSEL
 from vesselpf.model.observer import CurrentEstimate
 from vesselpf.model.paths import PathPoint, SinePath, make_path
@@ -49,6 +49,15 @@ OUTPUTS = {
     "gamma_path": ("rad", "path heading gamma_p at theta", ()),
     "kappa_path": ("1/m", "path curvature at theta", ()),
 }
+
+#: sensitivity outputs (``Controller.sensitivities``, for a plant with the inputs of ``plant.SENSITIVITIES``)
+SENSITIVITY_OUTPUTS = {
+    "dT_u_du_r": ("N.s/m", "dT_u/du_r at the measured motion (surge law, exact)", ()),
+    "dT_u_dv_r": ("N.s/m", "dT_u/dv_r at the measured motion (surge law, exact)", ("r",)),
+    "dT_u_dr": ("N.s", "dT_u/dr at the measured motion (surge law, exact)", ("v_r", "r")),
+    "dT_r_dr": ("s", "dT_r/dr of the yaw law's damping and cancelled F_r (guidance terms held)", ("u_r",)),
+}
+assert tuple(SENSITIVITY_OUTPUTS) == Sensitivity._fields
 
 #: output -> (index into ControlOutput, index into its PathPoint or None): read from the evaluated tuple directly
 _PATH_FIELD = {name: PathPoint._fields.index(field) for field, name in PATH_OUTPUTS.items()}
@@ -119,7 +128,7 @@ class GuidanceController(VesselFmu):
         for name, arg in SINE.items():
             self.parameter(name, sine[arg].default, "m", f"sine path y = A sin(pi x / L): {arg}")
         self.parameter("theta0", 0.0, "m", "initial path variable (arc length)")
-        self.parameter("max_substep", 0.01, "s", "longest RK4 substep of theta inside doStep")
+        self.parameter("max_substep", 0.5, "s", "longest RK4 substep of theta inside doStep")
         self.parameter(
             "predict_pose",
             1,
@@ -142,6 +151,9 @@ class GuidanceController(VesselFmu):
         )
         for name, (unit, what, deps) in OUTPUTS.items():
             self.output(name, self._output_getter(name), unit, what, depends=deps)
+        self._sens = None  # cached sensitivities for the current inputs (None: to compute)
+        for i, (name, (unit, what, deps)) in enumerate(SENSITIVITY_OUTPUTS.items()):
+            self.output(name, (lambda i=i: self.sensitivities()[i]), unit, what, depends=deps)
 
     def _build(self) -> Controller:
         options = {arg: self.value(name) for name, arg in SINE.items()}
@@ -160,12 +172,19 @@ class GuidanceController(VesselFmu):
         self._out = None
 
     def restored(self):
-        self._out = None
+        self._out = self._sens = None
         if self._config_error is None and self._build_key() != self._built_for:  # rebuild only if parameters differ
             self.controller, self._built_for = self._build(), self._build_key()
 
     def inputs_changed(self):
-        self._out = None
+        self._out = self._sens = None
+
+    def sensitivities(self) -> Sensitivity:
+        """``Controller.sensitivities`` at the current inputs (cached until an input changes)."""
+        if self._sens is None:
+            self.outputs()  # defined only where the law is (else the outputs keep their last values, as all do)
+            self._sens = self.controller.sensitivities(self.values(MEAS))
+        return self._sens
 
     def _output_getter(self, name):
         i, j = _INDEX[name]

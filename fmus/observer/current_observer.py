@@ -1,10 +1,15 @@
-"""CurrentObserver FMU: ocean-current observer ``COG-eq:obs``, initialised as ``eq:estim``, RK4 with inputs held."""
+"""CurrentObserver FMU: ocean-current observer ``COG-eq:obs``, initialised as ``eq:estim``.
+
+Over a step the measured pose is carried along by the kinematics at the held velocities and yaw rate
+(``predict_pose = 1``, the default; ``observer.predicted_step``, closed form), or held (``predict_pose = 0``: RK4
+substeps with every input held).
+"""
 
 from dataclasses import fields
 
 from vesselpf.fmu.shell import VesselFmu, first_non_finite
 from vesselpf.model.integrate import integrate
-from vesselpf.model.observer import Estimate, ObserverGains, estimate, initial_state, observer_rhs
+from vesselpf.model.observer import Estimate, ObserverGains, estimate, initial_state, observer_rhs, predicted_step
 
 INPUTS = ("x", "y", "psi", "u_r", "v_r")
 STATE = ("x_hat", "y_hat", "Vx_hat", "Vy_hat")
@@ -47,6 +52,7 @@ class CurrentObserver(VesselFmu):
             ),
         ):
             self.input(name, 1.0 if name == "u_r" else 0.0, unit, what)
+        self.input("r", 0.0, "rad/s", "measured yaw rate (carries the heading along between samples)")
         defaults = ObserverGains()
         for name, unit, what in zip(
             GAINS,
@@ -59,6 +65,14 @@ class CurrentObserver(VesselFmu):
             ),
         ):
             self.parameter(name, getattr(defaults, name), unit, what)
+        self.parameter(
+            "predict_pose",
+            1,
+            "1",
+            "1: carry the measured pose along between samples by the kinematics at the held velocities, yaw rate "
+            "and current estimate (closed form); 0: hold it (RK4 substeps of 0.01 s)",
+            integer=True,
+        )
         self.gains = defaults
         self._state = initial_state(*self.values(("x", "y")))
         self._rates = None  # cached rate outputs for the current inputs and state (None: to compute)
@@ -120,7 +134,10 @@ class CurrentObserver(VesselFmu):
 
     def step(self, t, dt):
         meas = self.values(INPUTS)
-        new = integrate(lambda s: observer_rhs(self.gains, s, *meas), self._state, dt, MAX_SUBSTEP)
+        if self.value("predict_pose"):
+            new = predicted_step(self.gains, self._state, *meas, self.value("r"), dt)
+        else:
+            new = integrate(lambda s: observer_rhs(self.gains, s, *meas), self._state, dt, MAX_SUBSTEP)
         bad = first_non_finite(zip(STATE, new))
         if bad:
             return f"state {bad} after the step is not finite (a smaller step may help)"

@@ -1,9 +1,14 @@
-"""VesselPlant FMU: the 3-DOF hull at the CG, ``COG_eq:relVelMod``, RK4 substeps with inputs held over each step."""
+"""VesselPlant FMU: the 3-DOF hull at the CG, ``COG_eq:relVelMod``, RK4 substeps with inputs held over each step.
+
+The optional inputs ``dT_u_du_r`` ... ``dT_r_dr`` (default 0: plain hold) give the commands' first-order dependence on
+the velocities; the plant then applies ``plant.expanded_commands`` within the step, so the fast velocity feedback
+of the controller acts inside the step instead of once per step (docs/master.md).
+"""
 
 from vesselpf.fmu.shell import VesselFmu, declare_hull, first_non_finite, hull_from
 from vesselpf.model.hull import SUPPLY_VESSEL
 from vesselpf.model.integrate import integrate
-from vesselpf.model.plant import STATE, generalized_force, plant_rhs
+from vesselpf.model.plant import SENSITIVITIES, STATE, feedback_rate, held_rhs
 
 INITIAL = ("x0", "y0", "psi0", "u0", "v0", "r0")
 
@@ -23,6 +28,12 @@ class VesselPlant(VesselFmu):
         self.input("T_r", 0.0, "rad", "rudder angle")
         self.input("V_x", 0.0, "m/s", "ocean current, inertial x component")
         self.input("V_y", 0.0, "m/s", "ocean current, inertial y component")
+        for name, unit, what in zip(
+            SENSITIVITIES,
+            ("N.s/m", "N.s/m", "N.s", "s"),
+            ("T_u per u_r", "T_u per v_r", "T_u per r", "T_r per r"),
+        ):
+            self.input(name, 0.0, unit, f"sensitivity of the command {what} (0: the command is held over the step)")
         declare_hull(self, SUPPLY_VESSEL)
         for name, unit, what in zip(
             INITIAL,
@@ -30,7 +41,12 @@ class VesselPlant(VesselFmu):
             ("x", "y", "heading", "relative surge velocity", "relative sway velocity", "yaw rate"),
         ):
             self.parameter(name, 0.0, unit, f"initial {what} of the CG")
-        self.parameter("max_substep", 0.01, "s", "longest RK4 substep inside doStep")
+        self.parameter(
+            "max_substep",
+            0.05,
+            "s",
+            "longest RK4 substep inside doStep (shorter where the command sensitivities make the loop stiff)",
+        )
         self._state = self.values(INITIAL)
         self.hull = SUPPLY_VESSEL
         for i, (name, unit, what, x0) in enumerate(
@@ -62,9 +78,12 @@ class VesselPlant(VesselFmu):
             self.hull = hull_from(self)
 
     def step(self, t, dt):
-        force = generalized_force(self.hull, self.value("T_u"), self.value("T_r"))
-        current = (self.value("V_x"), self.value("V_y"))
-        new = integrate(lambda s: plant_rhs(self.hull, s, force, current), self._state, dt, self.value("max_substep"))
+        hull, current = self.hull, (self.value("V_x"), self.value("V_y"))
+        sens = self.values(SENSITIVITIES)
+        rhs = held_rhs(hull, self.value("T_u"), self.value("T_r"), current, sens, self._state)
+        rate = feedback_rate(hull, sens)  # the commands' velocity feedback is stiff: keep RK4 stable (|rate h| < 2.78)
+        substep = min(self.value("max_substep"), 2.5 / rate) if rate > 0 else self.value("max_substep")
+        new = integrate(rhs, self._state, dt, substep)
         bad = first_non_finite(zip(STATE, new))
         if bad:
             return f"state {bad} after the step is not finite (a smaller step may help)"

@@ -26,8 +26,8 @@ from ..cases import CASES, CaseStudy
 from ..model.control import ControlError, Controller
 from ..model.guidance import current_in_path_frame, wrap_angle
 from ..model.integrate import integrate
-from ..model.observer import estimate, initial_state, observer_rhs
-from ..model.plant import generalized_force, plant_rhs
+from ..model.observer import estimate, initial_state, observer_rhs, predicted_step
+from ..model.plant import feedback_rate, held_rhs
 from .reference import ClosedLoop, Mode, ReferenceResult, ReferenceSolveError, solve_reference
 
 #: compared quantities: column -> (label, unit)
@@ -84,16 +84,22 @@ def zoh_loop(
     step: float,
     stop: float,
     output_interval: float | None = None,
-    max_substep: float = 0.01,
+    plant_substep: float = 0.05,
+    theta_substep: float = 0.5,
     predict_pose: bool = True,
+    predict_observer: bool = True,
+    sensitivities: bool = True,
 ) -> ReferenceResult:
-    """The co-simulation's zero-order hold as one fixed-step loop over the core functions.
+    """The co-simulation's hold as one fixed-step loop over the core functions, with the case FMUs' defaults.
 
     At each communication point t_n the outputs are exchanged (plant -> observer, controller; observer ->
-    controller; controller -> plant; theta -> current, latched switch), then the plant and observer are advanced by
-    RK4 substeps over [t_n, t_n + step] with their inputs held, and theta by ``Controller.advance_theta`` as the
-    controller FMU does (``predict_pose``: its parameter of the same name). On a ControlError the result so far is
-    returned with ``complete=False`` and the message names the time.
+    controller; controller -> plant, with the commands' velocity sensitivities if ``sensitivities``; theta ->
+    current, latched switch), then over [t_n, t_n + step] the plant integrates ``plant.held_rhs`` by RK4 substeps
+    (at most ``plant_substep``, shorter where the sensitivities make it stiff), the observer takes
+    ``observer.predicted_step`` (``predict_observer``; else RK4 substeps of 0.01 s with its inputs held) and theta
+    advances by ``Controller.advance_theta`` (``predict_pose``, substeps of at most ``theta_substep``) — as the FMUs
+    do with the same parameters. On a ControlError the result so far is returned with ``complete=False`` and the
+    message names the time.
     """
     dt = float(case.output_interval if output_interval is None else output_interval)
     if not (step > 0 and dt > 0 and stop > 0):
@@ -119,18 +125,22 @@ def zoh_loop(
             modes.append(Mode(loop.path.segment(theta), switched))
         if n == n_steps:
             break
-        cur = loop.current(switched)
         try:
             est = estimate(k, obs, *plant[:5])
             out = ctl.evaluate(theta, plant, est.current)
         except ControlError as exc:
             ok, message = False, f"control law undefined at t = {t:.6g} s: {exc}"
             break
-        force = generalized_force(hull, out.T_u, out.T_r)
         meas = plant
-        plant = integrate(lambda s, f=force, c=cur: plant_rhs(hull, s, f, c), plant, step, max_substep)
-        obs = integrate(lambda s, m=meas: observer_rhs(k, s, *m[:5]), obs, step, max_substep)
-        theta = ctl.advance_theta(theta, meas, est.Vx_hat, est.Vy_hat, step, max_substep, predict=predict_pose)
+        sens = ctl.sensitivities(meas) if sensitivities else None
+        rate = feedback_rate(hull, sens) if sens else 0.0
+        substep = min(plant_substep, 2.5 / rate) if rate > 0 else plant_substep
+        plant = integrate(held_rhs(hull, out.T_u, out.T_r, loop.current(switched), sens, meas), plant, step, substep)
+        if predict_observer:
+            obs = predicted_step(k, obs, *meas, step)
+        else:
+            obs = integrate(lambda s, m=meas: observer_rhs(k, s, *m[:5]), obs, step, 0.01)
+        theta = ctl.advance_theta(theta, meas, est.Vx_hat, est.Vy_hat, step, theta_substep, predict=predict_pose)
         if not all(math.isfinite(v) for v in plant + obs + (theta,)):
             ok, message = False, f"state not finite after the step at t = {t:.6g} s (step {step} s unstable?)"
             break

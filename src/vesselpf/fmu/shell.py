@@ -56,6 +56,41 @@ UNITS: dict[str, dict[str, int]] = {
     "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
 }
 
+#: nominal values (FMI ``nominal``) of the case studies' coupling signals, by variable name. A master scales the
+#: absolute tolerance of its step-size control by them (``vesselpf.master.stepping``): a hold error of tol x nominal
+#: is what a step may make. Positions, angles, speeds and the current: their typical magnitude in the case studies
+#: (the yaw rate's in a manoeuvre, 1 rad/s). The two
+#: commands: the scale at which their hold error matters, not their size: the plant closes their fast feedback
+#: itself (``plant.SENSITIVITIES``; |dT_u/du_r| ~ 6e5 N.s/m, |dT_r/dr| ~ 2e3 s), so thrust errors of 1e7 tol N and
+#: rudder errors of 100 tol rad shift u_r and r by no more than a few times their own tolerance. The sensitivities:
+#: holding one makes an error of (its change) x (the velocity's change over the step), second order; with the
+#: velocity's change within its tolerance, a change of nominal(T) / nominal(velocity) is harmless, and their
+#: nominal is that over the default tolerance 5e-3 (x 200). The values were chosen with the step counts and errors
+#: measured in docs/performance.md.
+NOMINALS: dict[str, float] = {
+    "x": 1000.0,
+    "y": 1000.0,
+    "psi": math.pi,
+    "u_r": 5.0,
+    "v_r": 1.0,
+    "r": 1.0,
+    "Vx_hat": 1.0,
+    "Vy_hat": 1.0,
+    "dVx_hat": 0.1,
+    "dVy_hat": 0.1,
+    "ddVx_known": 0.1,
+    "ddVy_known": 0.1,
+    "T_u": 1e7,
+    "T_r": 100.0,
+    "theta": 1000.0,
+    "V_x": 1.0,
+    "V_y": 1.0,
+    "dT_u_du_r": 200 * 1e7 / 5.0,
+    "dT_u_dv_r": 200 * 1e7 / 1.0,
+    "dT_u_dr": 200 * 1e7 / 1.0,
+    "dT_r_dr": 200 * 100.0 / 1.0,
+}
+
 #: exceptions the core raises for inputs or parameters it cannot use (VesselError, ControlError are ValueErrors)
 EXPECTED_ERRORS = (ValueError, ArithmeticError)
 
@@ -85,6 +120,7 @@ class VesselFmu(Fmi2Slave):
         super().__init__(**kwargs)
         self._values: dict[str, float] = {}
         self._units: dict[str, str] = {}
+        self._nominal: dict[str, float] = {}  # FMI nominal values (a master scales its step-size tolerance by them)
         self._inputs: list[str] = []
         self._input_set: set = set()
         self._parameters: list[str] = []
@@ -99,12 +135,15 @@ class VesselFmu(Fmi2Slave):
         self._real_set: dict[int, tuple[str, bool]] = {}  # value reference -> (name, is an input)
 
     # -- declaring variables ------------------------------------------------------------------------------------
-    def _store(self, name: str, unit: str) -> None:
+    def _store(self, name: str, unit: str, nominal: float | None = None) -> None:
         if name in self._values:
             raise RuntimeError(f"variable {name!r} declared twice")
         if unit not in UNITS:
             raise RuntimeError(f"unit {unit!r} of {name!r} is not in vesselpf.fmu.shell.UNITS")
         self._units[name] = unit
+        nominal = NOMINALS.get(name) if nominal is None else nominal
+        if nominal is not None:
+            self._nominal[name] = float(nominal)
 
     def parameter(self, name: str, start, unit: str, description: str, integer: bool = False) -> None:
         """A fixed parameter (read at ``exitInitializationMode``)."""
@@ -125,9 +164,10 @@ class VesselFmu(Fmi2Slave):
             False,
         )
 
-    def input(self, name: str, start: float, unit: str, description: str) -> None:
-        """A continuous Real input, held constant over each step; setting it calls :meth:`inputs_changed`."""
-        self._store(name, unit)
+    def input(self, name: str, start: float, unit: str, description: str, nominal: float | None = None) -> None:
+        """A continuous Real input, held constant over each step; setting it calls :meth:`inputs_changed`.
+        ``nominal``: its typical magnitude (FMI ``nominal``; default from :data:`NOMINALS`)."""
+        self._store(name, unit, nominal)
         self._values[name] = float(start)
         self._inputs.append(name)
         self._input_set.add(name)
@@ -152,11 +192,13 @@ class VesselFmu(Fmi2Slave):
         depends: Sequence[str] = (),
         initial_depends: Sequence[str] | None = None,
         discrete: bool = False,
+        nominal: float | None = None,
     ) -> None:
         """A continuous Real output; ``depends``: inputs it depends on directly (feedthrough);
         ``initial_depends``: inputs and parameters its value after initialization depends on (default: all);
-        ``discrete``: piecewise constant (a 0/1 flag)."""
-        self._store(name, unit)
+        ``discrete``: piecewise constant (a 0/1 flag); ``nominal``: its typical magnitude (FMI ``nominal``; default
+        from :data:`NOMINALS`)."""
+        self._store(name, unit, nominal)
         self._output_deps[name] = tuple(depends)
         if initial_depends is not None:
             self._initial_deps[name] = tuple(initial_depends)
@@ -357,6 +399,8 @@ class VesselFmu(Fmi2Slave):
         for sv in root.find("ModelVariables"):
             if isinstance(by_name[sv.get("name")], Real):
                 sv.find("Real").set("unit", self._units[sv.get("name")])
+                if sv.get("name") in self._nominal:
+                    sv.find("Real").set("nominal", repr(self._nominal[sv.get("name")]))
 
         root.remove(root.find("ModelStructure"))
         structure = SubElement(root, "ModelStructure")

@@ -30,6 +30,7 @@ from lxml import etree
 
 from ..cases import CASES, CaseStudy, pivot_initial_to_cg
 from ..model.hull import MATRIX_ENTRIES, Vessel, VesselError, cg_to_point
+from ..model.plant import SENSITIVITIES
 from ..ssp.standard import NS, SSD_NAME
 from ..ssp.systems import CASES as SYSTEMS
 from ..ssp.write import (
@@ -445,6 +446,14 @@ def plan_swap(fmu, mapping: Mapping, hull_cg: Vessel, case: CaseStudy, our_mds: 
     )
 
 
+def zoh_step_ceiling(case: CaseStudy) -> float:
+    """The longest macro step of the loop when the hull holds the commands over a step (no velocity feedback inside
+    it): the sampled yaw-rate loop loses stability near k1 h = 2; with the paper's supply vessel and k1 = 40 1/s the
+    runs at 0.04 s complete and those at 0.05 s fail (docs/verification.md), hence 1.6 / k1. Another hull may need
+    less: give ``--max-step``."""
+    return 1.6 / case.gains.k1
+
+
 def _swapped_wires(plan: SwapPlan, topology) -> list[Wire]:
     """The case's connections with every end at our plant moved to their port (and its unit transformation)."""
     out: list[Wire] = []
@@ -453,6 +462,8 @@ def _swapped_wires(plan: SwapPlan, topology) -> list[Wire]:
         if w.end == HULL:
             if force and w.end_connector in INPUT_SIGNALS["thrust_rudder"]:
                 continue  # their hull takes the generalized force instead (below)
+            if w.end_connector in SENSITIVITIES:
+                continue  # the plain interface: their hull holds the commands over a step
             t = plan.wires[("input", w.end_connector)]
             out.append(Wire(w.start, w.start_connector, HULL, t.end_connector, t.factor, t.offset))
         elif w.start == HULL:
@@ -513,7 +524,7 @@ def system_files(plan: SwapPlan, case: CaseStudy, our_mds: dict[str, object]) ->
         components,
         _swapped_wires(plan, system.topology),
         units,
-        system.experiment,
+        system.experiment.with_step_control(max_step=zoh_step_ceiling(case)),
         tool="swap-hull",
     )
     for fname, data in files.items():

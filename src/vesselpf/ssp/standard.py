@@ -16,6 +16,15 @@ PARAMETER_SET_MIME = "application/x-ssp-parameter-set"
 #: annotation type that carries the macro step and output interval in the SSD's DefaultExperiment
 EXPERIMENT_ANNOTATION = "org.vesselpf.experiment"
 VPF_NS = "urn:vesselpf:experiment"
+#: attributes of the annotation's ``vpf:Experiment`` for error-controlled macro steps -> ``StepControl`` field
+#: (``tolerance`` present: the system's default run uses error-controlled steps; ``stepSize`` stays the fixed step)
+STEP_CONTROL_ATTRIBUTES = {
+    "tolerance": "tolerance",
+    "relativeTolerance": "relative_tolerance",
+    "maxStepSize": "max_step",
+    "minStepSize": "min_step",
+    "initialStepSize": "initial_step",
+}
 #: fmpy's copies of the SSP 1.0 schemas
 SCHEMAS = {"ssd": "SystemStructureDescription.xsd", "ssv": "SystemStructureParameterValues.xsd"}
 

@@ -18,7 +18,7 @@ from pathlib import Path
 from lxml import etree
 
 from ..model.observer import CurrentEstimate
-from ..model.plant import STATE
+from ..model.plant import SENSITIVITIES, STATE
 from ..resources import data_dir
 from .standard import NS, SSD_NAME
 from .write import ComponentDoc, Experiment, Wire, connectors_of, md_units, single_binding_ssp, ssd_xml, write_archive
@@ -49,13 +49,19 @@ def _same(start: str, end: str, names: Iterable[str]) -> tuple[Wire, ...]:
 #: the paper's closed loop: the hull measured at its CG, the current observer, the guidance-controller, the current
 LOOP = Topology(
     (("plant", "plant"), ("observer", "observer"), ("controller", "controller"), ("current", "current")),
-    _same("plant", "observer", STATE[:5])
+    _same("plant", "observer", STATE)
     + _same("plant", "controller", STATE)
     + _same("observer", "controller", CurrentEstimate._fields)
-    + _same("controller", "plant", ("T_u", "T_r"))
+    + _same("controller", "plant", ("T_u", "T_r") + SENSITIVITIES)
     + (Wire("controller", "theta", "current", "theta"),)
     + _same("current", "plant", ("V_x", "V_y")),
 )
+
+#: error-controlled macro steps of the case studies (docs/master.md, measured in docs/performance.md): tolerance of
+#: the hold error per nominal value and relative to the value, chosen for 0.1 m on both cases with fewest steps; the
+#: longest step is the output interval (the loop, with the commands' velocity feedback closed inside the plant, ran
+#: stable with fixed 2 s steps in its settled phase)
+STEP_CONTROL = {"tolerance": 2e-3, "relative_tolerance": 2e-2, "max_step": 0.5}
 
 CASES: dict[str, CaseSystem] = {
     c.name: c
@@ -63,13 +69,13 @@ CASES: dict[str, CaseSystem] = {
         CaseSystem(
             "sine",
             LOOP,
-            Experiment(stop=1200.0, step=0.02, output_interval=0.5),
+            Experiment(stop=1200.0, step=0.02, output_interval=0.5).with_step_control(**STEP_CONTROL),
             "the paper's sine path in a constant current (section COG-sec:case)",
         ),
         CaseSystem(
             "zigzag",
             LOOP,
-            Experiment(stop=800.0, step=0.02, output_interval=0.5),
+            Experiment(stop=800.0, step=0.02, output_interval=0.5).with_step_control(**STEP_CONTROL),
             "the paper's zig-zag path; the current switches at the corner (section COG-sec:case)",
         ),
     )

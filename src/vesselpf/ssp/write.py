@@ -12,13 +12,22 @@ import math
 import tempfile
 import zipfile
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from lxml import etree
 
 from .. import __version__
-from .standard import EXPERIMENT_ANNOTATION, FMU_MIME, NS, PARAMETER_SET_MIME, SSD_NAME, VPF_NS, schema_file
+from .standard import (
+    EXPERIMENT_ANNOTATION,
+    FMU_MIME,
+    NS,
+    PARAMETER_SET_MIME,
+    SSD_NAME,
+    STEP_CONTROL_ATTRIBUTES,
+    VPF_NS,
+    schema_file,
+)
 
 #: (name, "Real" | "Integer", value) of one parameter of an ``.ssv`` file
 Param = tuple[str, str, object]
@@ -62,12 +71,20 @@ class Wire:
 
 @dataclass(frozen=True)
 class Experiment:
-    """The DefaultExperiment, with vesselpf's annotation of the macro step and the output interval [s]."""
+    """The DefaultExperiment, with vesselpf's annotation of the macro step and the output interval [s], and, if
+    ``step_control`` is given, the settings of error-controlled steps (``STEP_CONTROL_ATTRIBUTES`` field -> value)."""
 
     stop: float
     step: float
     output_interval: float
     start: float = 0.0
+    step_control: tuple[tuple[str, float], ...] = ()
+
+    def with_step_control(self, **settings: float) -> Experiment:
+        """This experiment with the step-control settings updated (``StepControl`` field names)."""
+        merged = dict(self.step_control)
+        merged.update(settings)
+        return replace(self, step_control=tuple(merged.items()))
 
 
 @dataclass
@@ -171,13 +188,16 @@ def _experiment(root, exp: Experiment) -> None:
     ann = etree.SubElement(
         etree.SubElement(de, q("ssd", "Annotations")), q("ssc", "Annotation"), type=EXPERIMENT_ANNOTATION
     )
-    etree.SubElement(
+    el = etree.SubElement(
         ann,
         f"{{{VPF_NS}}}Experiment",
         nsmap={"vpf": VPF_NS},
         stepSize=real_text(exp.step),
         outputInterval=real_text(exp.output_interval),
     )
+    fields = {f: a for a, f in STEP_CONTROL_ATTRIBUTES.items()}
+    for name, value in exp.step_control:
+        el.set(fields[name], real_text(value))
 
 
 def ssd_xml(
