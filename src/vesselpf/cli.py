@@ -42,7 +42,20 @@ def parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="run a case study (sine, zigzag) or an .ssp/.ssd file with the fmpy master")
     r.add_argument("system", help="sine | zigzag | path/to/system.ssp | path/to/SystemStructure.ssd")
-    r.add_argument("--step", type=float, default=None, help="macro step [s] (default: the case's)")
+    r.add_argument(
+        "--step",
+        type=float,
+        default=None,
+        help="fixed macro step [s] (default: the system's error-controlled steps, or its fixed step if it has none)",
+    )
+    r.add_argument(
+        "--tol",
+        type=float,
+        default=None,
+        help="tolerance of the hold error per nominal value of each coupling signal (error-controlled steps)",
+    )
+    r.add_argument("--rtol", type=float, default=None, help="relative tolerance of the hold error (default: --tol)")
+    r.add_argument("--max-step", type=float, default=None, help="longest error-controlled macro step [s]")
     r.add_argument("--stop", type=float, default=None, help="stop time [s] (default: the case's)")
     r.add_argument("--output-interval", type=float, default=None, help="recording interval [s]")
     r.add_argument("--out", default=None, help="output folder (default: results/<name>)")

@@ -8,6 +8,7 @@ CSV and the manifest (complete = false, the error) are kept and the exit code is
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -19,6 +20,7 @@ from .cases import CASES
 from .master import SimulationError, SystemStructureError
 from .master.recording import Result
 from .master.simulation import Simulation
+from .master.stepping import StepControl
 from .resources import data_dir
 
 CSV_NAME = "results.csv"
@@ -103,10 +105,16 @@ def simulate(
     progress=False,
     parameters: dict[str, object] | None = None,
     timeout: float | None = None,
+    tolerance: float | None = None,
+    rtol: float | None = None,
+    max_step: float | None = None,
 ) -> Result:
     """Run ``system`` ('sine' | 'zigzag' | path to .ssp / .ssd / folder) and return its :class:`Result`.
 
     Defaults: from :mod:`vesselpf.cases` for built-in names, from the SSD's DefaultExperiment otherwise.
+    Stepping: ``step`` [s] gives a fixed macro step; without it the system's error-controlled steps (its experiment
+    annotation; the built-in cases have them), with ``tolerance``, ``rtol`` and ``max_step`` overriding its settings
+    (``tolerance`` alone turns error control on for a system without). ``Result.step_log`` lists the steps taken.
     ``out_dir``: also stream ``results.csv`` there. ``parameters``: '<component>.<variable>' -> value overrides.
     ``timeout``: wall-clock limit [s] of the run (docs/reliability.md).
     Raises :class:`vesselpf.master.SimulationError` (``.result`` holds the partial results) if a call fails.
@@ -115,17 +123,17 @@ def simulate(
     sim = Simulation(path, parameters)
     try:
         if case is not None:
-            step = case.step if step is None else step
             stop = case.stop_time if stop is None else stop
             output_interval = case.output_interval if output_interval is None else output_interval
-        step = sim.spec.step if step is None else step
         stop = sim.spec.stop_time if stop is None else stop
+        step = stepping_of(sim.spec, step, tolerance, rtol, max_step)
         if step is None or stop is None:
             raise SystemStructureError(
                 f"{sim.spec.location}: give the {'step' if step is None else 'stop time'}: "
                 f"the SSD's DefaultExperiment has none"
             )
-        output_interval = output_interval if output_interval is not None else (sim.spec.output_interval or step)
+        fixed = step if not isinstance(step, StepControl) else None
+        output_interval = output_interval if output_interval is not None else (sim.spec.output_interval or fixed)
     except Exception:
         sim.close()
         raise
@@ -152,6 +160,19 @@ def simulate(
     finally:
         if bar is not None:
             bar.close()
+
+
+def stepping_of(spec, step=None, tolerance=None, rtol=None, max_step=None):
+    """The ``step`` argument of ``Simulation.run``: the fixed ``step`` if given, else the system's ``StepControl``
+    with the given settings overriding it, else its fixed stepSize (None if it has none)."""
+    if step is not None:
+        return float(step)
+    control = spec.step_control
+    if control is None and tolerance is None:
+        return spec.step
+    settings = {"tolerance": tolerance, "relative_tolerance": rtol, "max_step": max_step}
+    settings = {k: float(v) for k, v in settings.items() if v is not None}
+    return dataclasses.replace(control or StepControl(), **settings).check()
 
 
 def versions() -> dict[str, str]:
@@ -248,6 +269,8 @@ def manifest(
                 "parameters": result.parameters,
             }
         )
+        if result.step_log is not None:
+            doc["step_control"] = {**dataclasses.asdict(result.step_control), **result.step_log.summary()}
     return doc
 
 
@@ -281,6 +304,9 @@ def run_command(args) -> int:
             out_dir=out,
             progress=not args.quiet,
             timeout=timeout,
+            tolerance=getattr(args, "tol", None),
+            rtol=getattr(args, "rtol", None),
+            max_step=getattr(args, "max_step", None),
         )
     except SimulationError as exc:
         result, error, code = exc.result, str(exc), 1

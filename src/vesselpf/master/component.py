@@ -96,6 +96,7 @@ class ComponentInstance:
         self.messages: collections.deque = collections.deque(maxlen=20)
         self.fmu = None
         self.time = 0.0
+        self._saved = None  # the one saved FMU state (fmi2FMUstate), for rolling a rejected step back
 
     def _check_binary(self) -> None:
         """The FMU has a co-simulation binary for this platform (else instantiation would fail mid-run)."""
@@ -161,10 +162,44 @@ class ComponentInstance:
             )
             raise FMICallFailed(self.name, "fmi2DoStep", t, detail)
 
+    # -- FMU state (rollback of a rejected macro step) ------------------------------------------------------------
+    @property
+    def can_roll_back(self) -> bool:
+        """Whether the FMU declares fmi2GetFMUstate/fmi2SetFMUstate."""
+        return bool(getattr(self.md.coSimulation, "canGetAndSetFMUstate", False))
+
+    def save_state(self) -> None:
+        """Replace this instance's one saved FMU state by the current one (the old one is freed first: pythonfmu
+        0.7.0 allocates a new state on every fmi2GetFMUstate, whatever the pointer passed in holds)."""
+        saved = self._saved
+        if saved is None:
+            from fmpy.fmi2 import fmi2FMUstate
+
+            f = self.fmu._functions
+            self._state_calls = (f["fmi2GetFMUstate"], f["fmi2SetFMUstate"], f["fmi2FreeFMUstate"])
+            saved = self._saved = fmi2FMUstate()
+        get, _, free = self._state_calls
+        if saved.value:
+            free(self._component, byref(saved))
+        status = get(self._component, byref(saved))
+        if status > 1:
+            saved.value = None
+            raise FMICallFailed(self.name, "fmi2GetFMUstate", self.time, f"status {status}")
+
+    def restore_state(self) -> None:
+        """Go back to the state saved last (:meth:`save_state`)."""
+        status = self._state_calls[1](self._component, self._saved)
+        if status > 1:
+            raise FMICallFailed(self.name, "fmi2SetFMUstate", self.time, f"status {status}")
+
     def close(self) -> None:
         if self.fmu is None:
             return
         fmu, self.fmu = self.fmu, None
+        saved = self._saved
+        if saved is not None and saved.value:
+            with contextlib.suppress(Exception):
+                fmu._functions["fmi2FreeFMUstate"](self._component, byref(saved))
         with contextlib.suppress(Exception):
             fmu.terminate()
         # fmi2FreeInstance unless the FMU's generator cannot take it (pythonfmu_quirks); no dlclose either (fmpy's
@@ -234,6 +269,9 @@ class ComponentInstance:
 
     def getter(self, names: Sequence[str]):
         """``get() -> list of float`` for output variables of any numeric type (for recording)."""
+        if all(self.info.variables[v].type == "Real" for v in names):  # one direct fmi2GetReal call
+            call = self._real_call("fmi2GetReal", names)[0]
+            return lambda: list(call())
         groups: dict[str, list[int]] = {}
         for i, v in enumerate(names):
             groups.setdefault(self.info.variables[v].type, []).append(i)

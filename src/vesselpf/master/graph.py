@@ -23,6 +23,7 @@ class Variable:
     type: str
     unit: str | None
     start: str | None
+    nominal: float = 1.0  # FMI ``nominal`` (1 if undeclared): the scale of the step control's absolute tolerance
 
 
 @dataclass
@@ -51,13 +52,25 @@ def model_info(md) -> ModelInfo:
     variables = {}
     for v in md.modelVariables:
         unit = v.declaredType.unit if (v.unit is None and v.declaredType is not None) else v.unit
-        variables[v.name] = Variable(v.name, v.valueReference, v.causality, v.variability, v.type, unit, v.start)
+        nominal = v.nominal if v.nominal is not None else getattr(v.declaredType, "nominal", None)
+        variables[v.name] = Variable(
+            v.name, v.valueReference, v.causality, v.variability, v.type, unit, v.start, _nominal(nominal)
+        )
     deps = {}
     for u in md.outputs:
         deps[u.variable.name] = (
             None if u.dependencies is None else frozenset(d.name for d in u.dependencies if d.causality == "input")
         )
     return ModelInfo(variables, deps)
+
+
+def _nominal(text) -> float:
+    """A model description's ``nominal`` as a positive float; 1 (FMI's default) if absent or unusable."""
+    try:
+        value = abs(float(text))
+    except (TypeError, ValueError):
+        return 1.0
+    return value if 0.0 < value < float("inf") else 1.0
 
 
 @dataclass(frozen=True)

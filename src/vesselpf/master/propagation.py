@@ -40,6 +40,8 @@ class _Target:
     values: object
     maps: list[tuple[int, int, float, float]]
     held: dict[int, list[float | None]]
+    inputs: list[str]
+    scales: list[float]
 
 
 @dataclass
@@ -85,8 +87,25 @@ class Propagation:
                 set_, arr = components[dst].real_setter([ln.dst_var for ln in lns])
                 maps = [(i, b.outputs.index(ln.src_var), ln.factor, ln.offset) for i, ln in enumerate(lns)]
                 held = {i: [None] for i, ln in enumerate(lns) if dst in wanted or f"{dst}.{ln.dst_var}" in wanted}
-                targets.append(_Target(dst, set_, arr, maps, held))
+                info, src = components[dst].info, components[b.component].info
+                scales = [
+                    max(abs(ln.factor) * src.variables[ln.src_var].nominal, info.variables[ln.dst_var].nominal)
+                    for ln in lns
+                ]
+                targets.append(_Target(dst, set_, arr, maps, held, [ln.dst_var for ln in lns], scales))
             self.steps.append(_Step(b.component, components[b.component].real_getter(b.outputs), b.outputs, targets))
+
+    def values(self) -> list[float]:
+        """Every connected input's value as last set, in plan order (:meth:`input_names`)."""
+        return [v for step in self.steps for tg in step.targets for v in tg.values]
+
+    def input_names(self) -> list[str]:
+        """'<component>.<input>' of :meth:`values`."""
+        return [f"{tg.component}.{name}" for step in self.steps for tg in step.targets for name in tg.inputs]
+
+    def input_scales(self) -> list[float]:
+        """Per input of :meth:`values`: the larger FMI nominal of its source output (times |factor|) and itself."""
+        return [scale for step in self.steps for tg in step.targets for scale in tg.scales]
 
     @property
     def extrapolates(self) -> bool:

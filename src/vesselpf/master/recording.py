@@ -30,6 +30,8 @@ class Result:
     output_interval: float | None = None
     wall_time: float | None = None
     csv_path: Path | None = None
+    step_control: object | None = None  #: the ``StepControl`` of an error-controlled run (``step`` is then None)
+    step_log: object | None = None  #: its ``StepLog``: every accepted step, the rejections
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.time if name == "time" else self.columns[name]

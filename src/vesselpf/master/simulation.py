@@ -1,4 +1,5 @@
-"""Load a system structure, initialise its FMUs and run it with a fixed macro step (the scheme of docs/master.md).
+"""Load a system structure, initialise its FMUs and run it with a fixed or an error-controlled macro step
+(the scheme of docs/master.md; the error control is :mod:`vesselpf.master.stepping`).
 
 At every communication point t_k the connected outputs are propagated in dependency order (get a batch of outputs,
 apply the connection's linear transformation, set the inputs downstream), then every FMU steps from t_k to t_k + h
@@ -18,12 +19,14 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from .adaptive import AdaptiveStepper
 from .component import ComponentInstance, FMICallFailed, write_fmu
 from .errors import SimulationError, SystemStructureError, WallClockExceeded
 from .graph import Batch, resolve_links, schedule
 from .propagation import CallSite, Propagation, check_extrapolate
 from .recording import Recorder, Result
 from .ssd import check_parameter_values, read_system
+from .stepping import StepControl
 
 
 def _steps(span: float, h: float, what: str) -> int:
@@ -40,7 +43,8 @@ def _steps(span: float, h: float, what: str) -> int:
 
 @dataclass(frozen=True)
 class Experiment:
-    """A checked experiment: ``n`` macro steps of ``h`` from ``start``, a row every ``every`` steps."""
+    """A checked experiment: ``n`` macro steps of ``h`` from ``start``, a row every ``every`` steps; or, with
+    ``control``, error-controlled steps and a row every ``interval`` seconds (``h``, ``n``, ``every`` unused)."""
 
     start: float
     stop: float
@@ -48,19 +52,34 @@ class Experiment:
     n: int
     every: int
     timeout: float | None
+    control: StepControl | None = None
+    interval: float = 0.0
 
     @classmethod
     def check(
-        cls, start: float, step: float, stop: float, output_interval: float | None, timeout: float | None
+        cls,
+        start: float,
+        step: float | StepControl,
+        stop: float,
+        output_interval: float | None,
+        timeout: float | None,
     ) -> Experiment:
+        if timeout is not None and not (math.isfinite(float(timeout)) and float(timeout) > 0):
+            raise ValueError(f"wall-clock timeout {timeout!r} must be finite and positive (seconds)")
+        timeout = None if timeout is None else float(timeout)
+        if isinstance(step, StepControl):
+            interval = float(output_interval) if output_interval is not None else math.nan
+            if not (math.isfinite(interval) and interval > 0):
+                raise ValueError(f"error-controlled steps need a finite, positive output interval, not {interval!r}")
+            if not (math.isfinite(float(stop)) and float(stop) > start):
+                raise ValueError(f"stop time {stop!r} must be finite and after the start time {start!r}")
+            return cls(start, float(stop), math.nan, 0, 0, timeout, step.check(), interval)
         h = float(step)
         n = _steps(float(stop) - start, h, "simulated time")
         every = _steps(float(output_interval if output_interval is not None else h), h, "output interval")
         if every == 0:
             raise ValueError("output interval must be at least one macro step")
-        if timeout is not None and not (math.isfinite(float(timeout)) and float(timeout) > 0):
-            raise ValueError(f"wall-clock timeout {timeout!r} must be finite and positive (seconds)")
-        return cls(start, float(stop), h, n, every, None if timeout is None else float(timeout))
+        return cls(start, float(stop), h, n, every, timeout)
 
     def time(self, k: int) -> float:
         """The k-th communication point, t_0 + k h (computed, not accumulated)."""
@@ -95,6 +114,7 @@ class Simulation:
             self._tmp.cleanup()
             raise
         self._used = False
+        self.step_log = None  # the StepLog of an error-controlled run
 
     # -- parameters -------------------------------------------------------------------------------------------------
     def _collect_parameters(self, overrides: dict[str, object]) -> dict[str, dict[str, tuple[str, str, str]]]:
@@ -147,7 +167,7 @@ class Simulation:
     # -- run --------------------------------------------------------------------------------------------------------
     def run(
         self,
-        step: float,
+        step: float | StepControl,
         stop: float,
         output_interval: float | None = None,
         csv_path: Path | None = None,
@@ -158,6 +178,8 @@ class Simulation:
     ) -> Result:
         """Run from the SSD's start time to ``stop``; raise :class:`SimulationError` (with partial results) on failure.
 
+        ``step``: a fixed macro step [s], or a :class:`StepControl` for error-controlled steps (``extrapolate`` then
+        unavailable); the steps taken are in ``Result.step_log``.
         ``timeout``: wall-clock limit [s] for the whole run (see :class:`_Watchdog` for what can be interrupted).
         ``keep_rows=False``: rows go to ``csv_path`` only (long runs; the returned Result holds the last row).
         ``extrapolate``: inputs (``"plant.T_u"``) or whole components (``"plant"``) whose connected inputs get the
@@ -170,6 +192,8 @@ class Simulation:
         self._used = True
         exp = Experiment.check(self.spec.start_time, step, stop, output_interval, timeout)
         check_extrapolate(extrapolate, self.links)
+        if exp.control is not None and extrapolate:
+            raise ValueError("extrapolate works with a fixed macro step only")
         comps = [self.components[c] for c in self.order]
         rec = Recorder(*self._columns(comps), csv_path)
         if not keep_rows:  # stream to the CSV only: memory flat in run length; the Result holds the last row
@@ -246,6 +270,11 @@ class Simulation:
         prop(exp.start)
         record(exp.start)
         prop.last_good = exp.start
+        if exp.control is not None:
+            stepper = AdaptiveStepper(exp.control, comps, prop, site)
+            self.step_log = stepper.log
+            stepper.run(exp.start, exp.stop, exp.interval, record, progress, deadline, exp.timeout)
+            return
         for k in range(exp.n):
             t, tn = exp.time(k), exp.time(k + 1)
             for c in comps:
@@ -289,6 +318,9 @@ class Simulation:
         res.parameters = self.applied_parameters()
         res.fmus = {c.name: c.identity() for c in comps}
         res.step, res.stop, res.output_interval = exp.h, exp.stop, exp.every * exp.h
+        if exp.control is not None:
+            res.step, res.output_interval = None, exp.interval
+            res.step_control, res.step_log = exp.control, self.step_log
         res.wall_time = _time.perf_counter() - wall0
         return res
 

@@ -15,8 +15,9 @@ from pathlib import Path
 
 from lxml import etree
 
-from ..ssp.standard import EXPERIMENT_ANNOTATION, NS, SCHEMAS, SSD_NAME, schema_file
+from ..ssp.standard import EXPERIMENT_ANNOTATION, NS, SCHEMAS, SSD_NAME, STEP_CONTROL_ATTRIBUTES, schema_file
 from .errors import SystemStructureError
+from .stepping import StepControl
 
 
 @dataclass(frozen=True)
@@ -71,6 +72,7 @@ class SystemSpec:
     stop_time: float | None = None
     step: float | None = None
     output_interval: float | None = None
+    step_control: StepControl | None = None  # error-controlled steps by default (the experiment annotation)
     _archive: Path | None = None
     _folder: Path | None = None
 
@@ -354,6 +356,16 @@ def _read_experiment(root, spec: SystemSpec, label: str) -> None:
             where = f"{label}: DefaultExperiment annotation {EXPERIMENT_ANNOTATION}"
             spec.step = _number(exp.get("stepSize"), f"{where} stepSize", spec.step)
             spec.output_interval = _number(exp.get("outputInterval"), f"{where} outputInterval", spec.output_interval)
+            if exp.get("tolerance") is not None:
+                settings = {
+                    field: _number(exp.get(attr), f"{where} {attr}")
+                    for attr, field in STEP_CONTROL_ATTRIBUTES.items()
+                    if exp.get(attr) is not None
+                }
+                try:
+                    spec.step_control = StepControl(**settings).check()
+                except ValueError as exc:
+                    raise SystemStructureError(f"{where}: {exc}") from None
 
 
 # -- parameter values against the FMUs' model descriptions (before anything is instantiated) ---------------------------

@@ -1,0 +1,108 @@
+"""The error-controlled stepping loop (the rules are in :mod:`vesselpf.master.stepping`): step, estimate the hold
+error from the propagated inputs, accept or roll every FMU back to its saved state and retry shorter."""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Callable, Sequence
+
+from .component import ComponentInstance, FMICallFailed
+from .errors import WallClockExceeded
+from .propagation import CallSite, Propagation
+from .stepping import HoldError, StepControl, StepLog, output_times
+
+
+class AdaptiveStepper:
+    """The error-controlled stepping loop of one run (see the module docstring)."""
+
+    def __init__(self, control: StepControl, comps: Sequence[ComponentInstance], prop: Propagation, site: CallSite):
+        self.control, self.comps, self.prop, self.site = control.check(), list(comps), prop, site
+        self.error = HoldError(control, prop.input_names(), prop.input_scales())
+        self.log = StepLog(inputs=self.error.names, rollback=all(c.can_roll_back for c in comps))
+
+    def _attempt(self, t: float, h: float) -> list[float] | None:
+        """Step every FMU from t over h and propagate at t + h: the inputs' new values, or None if an FMU refused."""
+        try:
+            for c in self.comps:
+                c.do_step(t, h)
+            for c in self.comps:
+                c.time = t + h
+            self.prop(t + h)
+        except FMICallFailed:
+            if not self.log.rollback or h <= self.control.min_step:
+                raise
+            return None
+        return self.prop.values()
+
+    def _roll_back(self, t: float) -> None:
+        for c in self.comps:
+            self.site.at(c.name, "fmi2SetFMUstate", t)
+            c.restore_state()
+            c.time = t
+        self.prop(t)  # the inputs as they were at t
+
+    def _next(self, h_used: float, h_nominal: float, err: float) -> float:
+        """The step after an accepted one of ``h_used`` (``h_nominal`` if the output grid did not shorten it)."""
+        c = self.control
+        factor = min(c.growth, max(c.shrink, c.safety / err)) if err > 0 else c.growth
+        proposal = h_used * factor
+        if h_used < h_nominal and factor >= 1.0:  # shortened to land on an output time: keep the nominal step
+            proposal = min(c.growth * h_nominal, max(h_nominal, proposal))
+        return min(c.max_step, max(c.min_step, proposal))
+
+    def run(
+        self,
+        start: float,
+        stop: float,
+        interval: float,
+        record: Callable[[float], None],
+        progress: Callable[[float], None] | None = None,
+        deadline: float = math.inf,
+        timeout: float | None = None,
+    ) -> StepLog:
+        """Step from ``start`` (already propagated and recorded) to ``stop``, recording at every output time."""
+        c, log, prop = self.control, self.log, self.prop
+        t, h = start, min(c.initial_step, c.max_step)
+        before = prop.values()
+        for t_out in output_times(start, stop, interval):
+            while t < t_out:
+                if log.rollback:
+                    for comp in self.comps:
+                        comp.save_state()
+                refused = False
+                while True:
+                    n = max(1, math.ceil((t_out - t) / h - 1e-9))
+                    hh = (t_out - t) / n
+                    t_new = t_out if n == 1 else t + hh
+                    after = self._attempt(t, hh)
+                    if after is None:  # refused: back to t, shorter
+                        log.discarded += 1
+                        refused = True
+                        self._roll_back(t)
+                        h = max(c.min_step, hh * c.shrink)
+                        continue
+                    err, at = self.error(before, after)
+                    if err > 1.0 and log.rollback and hh > c.min_step:
+                        log.rejected += 1
+                        self._roll_back(t)
+                        h = max(c.min_step, hh * max(c.shrink, c.safety / err))
+                        continue
+                    break
+                log.times.append(t)
+                log.sizes.append(hh)
+                log.errors.append(err)
+                log.limits.append(at)
+                if refused:
+                    for comp in self.comps:
+                        comp.messages.clear()  # refused attempts logged errors that no longer apply
+                h = self._next(hh, h, err)
+                t, before = t_new, after
+                prop.last_good = t
+                if _time.perf_counter() > deadline:
+                    self.site.at("*", "the macro step", t)
+                    raise WallClockExceeded(timeout)
+            record(t_out)
+            if progress is not None:
+                progress(t_out)
+        return log

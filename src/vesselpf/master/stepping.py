@@ -1,0 +1,119 @@
+"""Error-controlled macro steps: the step size follows the hold error of the coupling signals (docs/master.md).
+
+Black-box error indicator: over a macro step every connected input is held, so the hold's own error at the end of
+the step is the change of the value the input receives, d_i = u_i(t + h) - u_i(t). The step is accepted when
+
+    e = max_i |d_i| / (tol * scale_i + rtol * max(|u_i(t)|, |u_i(t + h)|)) <= 1,
+
+with ``scale_i`` the FMI ``nominal`` of the connection's output and input (the larger; 1 if undeclared). d_i is
+first order in h, so the next step is h * safety / e, within [shrink, growth] times h and within [min_step,
+max_step]; ``max_step`` is the stability ceiling of the sampled loop (a property of the system, declared with its
+experiment). A step with e > 1, or one an FMU discards, is rejected: every FMU goes back to its state at t
+(fmi2SetFMUstate) and the step is retried shorter. Without fmi2GetFMUstate on every FMU no step can be retried: the
+error then only sets the next step. Steps land exactly on the output times (the remaining interval is divided
+evenly), so rows are recorded at the same times as with a fixed step. The loop itself is
+:class:`vesselpf.master.adaptive.AdaptiveStepper`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class StepControl:
+    """Settings of the error-controlled macro step (all times in s)."""
+
+    tolerance: float = 5e-3  #: absolute tolerance of a hold error, per unit of the signal's nominal value
+    relative_tolerance: float | None = None  #: relative tolerance (None: the same as ``tolerance``)
+    max_step: float = math.inf  #: stability ceiling of the sampled loop
+    min_step: float = 1e-6  #: no rejection below this step (a discontinuity is then stepped over)
+    initial_step: float = 1e-3
+    safety: float = 0.9
+    growth: float = 2.0  #: largest increase of the step from one step to the next
+    shrink: float = 0.2  #: largest decrease
+
+    @property
+    def rtol(self) -> float:
+        return self.tolerance if self.relative_tolerance is None else self.relative_tolerance
+
+    def check(self) -> StepControl:
+        """ValueError naming the setting that cannot be used."""
+        for name in ("tolerance", "max_step", "min_step", "initial_step", "safety", "growth", "shrink"):
+            value = getattr(self, name)
+            if not (value > 0 and (math.isfinite(value) or name == "max_step")):
+                raise ValueError(f"step control: {name} = {value!r} must be positive (and finite)")
+        if not (self.rtol >= 0 and math.isfinite(self.rtol)):
+            raise ValueError(f"step control: relative_tolerance = {self.relative_tolerance!r} must be >= 0")
+        if self.min_step > self.max_step:
+            raise ValueError(f"step control: min_step = {self.min_step!r} exceeds max_step = {self.max_step!r}")
+        if not (self.safety <= 1 and self.shrink < 1 < self.growth):
+            raise ValueError("step control: need safety <= 1, shrink < 1 < growth")
+        return self
+
+
+@dataclass
+class StepLog:
+    """Every accepted step (start time, size, error estimate), the rejections, and which input limited the steps."""
+
+    times: list[float] = field(default_factory=list)
+    sizes: list[float] = field(default_factory=list)
+    errors: list[float] = field(default_factory=list)
+    limits: list[int] = field(default_factory=list)  #: index (in ``inputs``) of the input that set each error
+    inputs: list[str] = field(default_factory=list)  #: '<component>.<input>' of every error-controlled input
+    rejected: int = 0  #: steps retried because the error estimate exceeded 1
+    discarded: int = 0  #: steps retried because an FMU refused them (fmi2Discard) or returned non-finite outputs
+    rollback: bool = True  #: whether steps could be retried (every FMU can get and set its state)
+
+    @property
+    def limiting(self) -> Counter:
+        """input -> number of accepted steps whose error estimate it set."""
+        return Counter(self.inputs[i] for i in self.limits)
+
+    def summary(self) -> dict:
+        """The manifest's ``step_control`` record of the steps taken."""
+        n = len(self.sizes)
+        return {
+            "steps": n,
+            "rejected": self.rejected,
+            "discarded": self.discarded,
+            "rollback": self.rollback,
+            "min_step_s": min(self.sizes) if n else None,
+            "max_step_s": max(self.sizes) if n else None,
+            "mean_step_s": (sum(self.sizes) / n) if n else None,
+            "max_error_estimate": max(self.errors) if n else None,
+            "limiting_inputs": dict(self.limiting.most_common(8)),
+        }
+
+
+class HoldError:
+    """The error estimate e of one step from the connected inputs' values before and after it."""
+
+    def __init__(self, control: StepControl, names: Sequence[str], scales: Sequence[float]):
+        self.names = list(names)
+        self.atol = [control.tolerance * s for s in scales]
+        self.rtol = control.rtol
+
+    def __call__(self, before: Sequence[float], after: Sequence[float]) -> tuple[float, int]:
+        """(e, index of the input that sets it)."""
+        worst, at, rtol = 0.0, 0, self.rtol
+        for i, (a, b, atol) in enumerate(zip(before, after, self.atol)):
+            e = abs(b - a) / (atol + rtol * max(abs(a), abs(b)))
+            if e > worst:
+                worst, at = e, i
+        return worst, at
+
+
+def output_times(start: float, stop: float, interval: float) -> list[float]:
+    """t_0 + k * interval up to ``stop`` (computed, not accumulated), and ``stop`` itself."""
+    eps = 1e-9 * max(1.0, abs(stop))
+    n = int(math.floor((stop - start) / interval + 1e-9))
+    times = [start + k * interval for k in range(1, n + 1)]
+    if times and abs(times[-1] - stop) <= eps:
+        times[-1] = stop
+    elif not times or times[-1] < stop:
+        times.append(stop)
+    return times
