@@ -16,8 +16,11 @@ from .hull import PivotModel, Vessel, cg_to_point
 from .integrate import integrate
 from .observer import CurrentEstimate
 from .paths import Path, PathPoint
-from .plant import generalized_force
+from .plant import feedback_rate, generalized_force, held_rhs
 from .yaw_terms import yaw_terms
+
+#: longest RK4 substep [s] of ``Controller.predict_measurement`` (the plant's own default)
+_PREDICTION_SUBSTEP = 0.05
 
 
 class ControlError(ValueError):
@@ -162,6 +165,18 @@ class Controller:
             -(dFu_dr + eps * dFu_dv) / m.gain_u,
             -(dFr_dr + eps * dFr_dv + self.gains.k1) / m.gain_r,
         )
+
+    def predict_measurement(
+        self, meas_cg, Vx_hat: float, Vy_hat: float, thrust: float, rudder: float, sens, delay: float
+    ) -> tuple[float, ...]:
+        """The measured CG motion carried forward over a known transfer delay [s] by the controller's hull model
+        (``plant.held_rhs`` at the estimated current), under the commands the plant applies meanwhile: the ones
+        the controller gave last, expanded in the velocities with ``sens`` as the plant expands them. For hosts that
+        pass values on one macro step late (libcosim, ecos: docs/interoperability.md)."""
+        rate = feedback_rate(self.hull, sens) if sens else 0.0
+        substep = min(_PREDICTION_SUBSTEP, 2.5 / rate) if rate > 0 else _PREDICTION_SUBSTEP
+        rhs = held_rhs(self.hull, thrust, rudder, (Vx_hat, Vy_hat), sens, meas_cg)
+        return integrate(rhs, tuple(meas_cg), delay, substep)
 
     def evaluate(self, theta: float, meas_cg, est: CurrentEstimate) -> ControlOutput:
         """All outputs at one instant; ``meas_cg`` = (x, y, psi, u_r, v_r, r) at the CG, ``est`` the observer's.
