@@ -78,7 +78,8 @@ class GuidanceController(VesselFmu):
         "Guidance-controller of Belleter et al.: surge law COG-eq:tauu, LOS-like guidance COG-eq:psidgl "
         "with current compensation, yaw law COG-eq:tau_rgl, path-variable update COG-eq:teta; vesselpf"
     )
-    internal_state = ("_theta",)  # the cached outputs are recomputed from theta and the inputs after a restore
+    #: the cached outputs are recomputed from theta and the inputs after a restore
+    internal_state = ("_theta", "_now", "_inputs_at", "_read", "_in_force")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -123,22 +124,14 @@ class GuidanceController(VesselFmu):
         ):
             self.parameter(name, getattr(gains, name), unit, what)
         declare_hull(self, SUPPLY_VESSEL)
-        self.parameter("path", SinePath.code, "1", "path: 1 = sine, 2 = zig-zag", integer=True)
-        sine = inspect.signature(SinePath).parameters
-        for name, arg in SINE.items():
-            self.parameter(name, sine[arg].default, "m", f"sine path y = A sin(pi x / L): {arg}")
-        self.parameter("theta0", 0.0, "m", "initial path variable (arc length)")
-        self.parameter("max_substep", 0.5, "s", "longest RK4 substep of theta inside doStep")
-        self.parameter(
-            "predict_pose",
-            1,
-            "1",
-            "1: carry the measured pose along by the kinematics between samples "
-            "while integrating theta; 0: hold it (docs/master.md)",
-            integer=True,
-        )
+        self._declare_options()
         self._theta = 0.0
+        self._now = 0.0  # the current communication point (setupExperiment, then the end of each doStep)
+        self._inputs_at = 0.0  # the communication point at which the inputs were set last
+        self._read: dict[str, float] = {}  # the commands and sensitivities as the host read them last
+        self._in_force: dict[str, float] = {}  # ... as read before the last doStep: what the plant applies now
         self._out = None  # cached outputs for the current theta and inputs (None: to compute)
+        self._meas = None  # the measurement they were evaluated at (``measurement``)
         self.controller = None
         self._built_for = None  # the parameter values the controller was built from
         self.output(
@@ -153,7 +146,32 @@ class GuidanceController(VesselFmu):
             self.output(name, self._output_getter(name), unit, what, depends=deps)
         self._sens = None  # cached sensitivities for the current inputs (None: to compute)
         for i, (name, (unit, what, deps)) in enumerate(SENSITIVITY_OUTPUTS.items()):
-            self.output(name, (lambda i=i: self.sensitivities()[i]), unit, what, depends=deps)
+            self.output(name, (lambda i=i, name=name: self._note(name, self.sensitivities()[i])), unit, what, deps)
+
+    def _declare_options(self) -> None:
+        """The path, theta's start and integration, and the inter-sample options."""
+        self.parameter("path", SinePath.code, "1", "path: 1 = sine, 2 = zig-zag", integer=True)
+        sine = inspect.signature(SinePath).parameters
+        for name, arg in SINE.items():
+            self.parameter(name, sine[arg].default, "m", f"sine path y = A sin(pi x / L): {arg}")
+        self.parameter("theta0", 0.0, "m", "initial path variable (arc length)")
+        self.parameter("max_substep", 0.5, "s", "longest RK4 substep of theta inside doStep")
+        self.parameter(
+            "predict_pose",
+            1,
+            "1",
+            "1: carry the measured pose along by the kinematics between samples "
+            "while integrating theta; 0: hold it (docs/master.md)",
+            integer=True,
+        )
+        self.parameter(
+            "transfer_delay",
+            0.0,
+            "s",
+            "known delay of the measured inputs in the host (one macro step in libcosim and ecos, 0 in vesselpf's "
+            "master): inputs older than the current communication point are carried forward over it by the hull "
+            "model under the commands in force before the law is evaluated (docs/interoperability.md)",
+        )
 
     def _build(self) -> Controller:
         options = {arg: self.value(name) for name, arg in SINE.items()}
@@ -163,11 +181,17 @@ class GuidanceController(VesselFmu):
     def _build_key(self) -> tuple:
         return tuple(self.value(n) for n in self._parameters)
 
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._now = self._inputs_at = float(start_time)
+
     def configure(self):
         self.controller, self._built_for = self._build(), self._build_key()
         h = self.value("max_substep")
         if not h > 0:
             raise ValueError(f"parameter max_substep = {h!r} must be positive")
+        delay = self.value("transfer_delay")
+        if not (delay >= 0 and math.isfinite(delay)):
+            raise ValueError(f"parameter transfer_delay = {delay!r} must be finite and non-negative")
         self._theta = float(self.value("theta0"))
         self._out = None
 
@@ -178,16 +202,34 @@ class GuidanceController(VesselFmu):
 
     def inputs_changed(self):
         self._out = self._sens = None
+        self._inputs_at = self._now
+
+    def _note(self, name: str, value: float) -> float:
+        self._read[name] = value
+        return value
+
+    def measurement(self) -> tuple[float, ...]:
+        """The measured CG motion the law is evaluated at: the inputs, carried forward over ``transfer_delay`` if
+        they were set before the current communication point (a host that passes values on after the step)."""
+        meas = self.values(MEAS)
+        delay, force = self.value("transfer_delay"), self._in_force
+        if delay > 0 and self._inputs_at < self._now and "T_u" in force and "T_r" in force:
+            sens = tuple(force.get(n, 0.0) for n in SENSITIVITY_OUTPUTS)
+            Vx, Vy = self.values(("Vx_hat", "Vy_hat"))
+            meas = self.controller.predict_measurement(meas, Vx, Vy, force["T_u"], force["T_r"], sens, delay)
+        return meas
 
     def sensitivities(self) -> Sensitivity:
-        """``Controller.sensitivities`` at the current inputs (cached until an input changes)."""
+        """``Controller.sensitivities`` at the measurement (cached until an input changes)."""
         if self._sens is None:
             self.outputs()  # defined only where the law is (else the outputs keep their last values, as all do)
-            self._sens = self.controller.sensitivities(self.values(MEAS))
+            self._sens = self.controller.sensitivities(self._meas)
         return self._sens
 
     def _output_getter(self, name):
         i, j = _INDEX[name]
+        if name in ("T_u", "T_r"):
+            return lambda: self._note(name, self.outputs()[i])
         if j is None:
             return lambda: self.outputs()[i]
         return lambda: self.outputs()[i][j]
@@ -201,7 +243,8 @@ class GuidanceController(VesselFmu):
             bad = self.check_inputs()
             if bad:
                 raise ValueError(bad)
-            self._out = self.controller.evaluate(self._theta, self.values(MEAS), CurrentEstimate(*self.values(EST)))
+            self._meas = self.measurement()
+            self._out = self.controller.evaluate(self._theta, self._meas, CurrentEstimate(*self.values(EST)))
         return self._out
 
     def step(self, t, dt):
@@ -213,5 +256,7 @@ class GuidanceController(VesselFmu):
         if not math.isfinite(theta):
             return f"theta = {theta!r} after the step is not finite (a smaller step may help)"
         self._theta = theta
+        self._in_force = dict(self._read)
+        self._now = t + dt
         self._out = None
         return None
