@@ -1,10 +1,13 @@
-"""End-to-end case studies (paper section ``COG-sec:case``) on the four FMUs, full length, default macro step.
+"""End-to-end case studies (paper section ``COG-sec:case``) on the four FMUs, full length, fixed macro step 0.02 s,
+and the cases' default error-controlled steps.
 
 Claims checked: the path-following errors x_b/p, y_b/p converge (Theorem 1), the current estimate converges to the
 true current (``COG-eq:obs``) and re-converges after the zig-zag's switch, u_r -> u_rd, v_r stays bounded and C_r stays
-bounded away from zero (Condition 1). The co-simulation holds thrust and rudder over each macro step (zero-order
-hold), so the errors settle at a small residual instead of exactly zero: measured 1.3e-5 m (x_b/p) and 9.6e-5 m
-(y_b/p) on the sine at h = 0.02 s; the asserted bound is 1 mm over the last 100 s, against initial errors of ~160 m.
+bounded away from zero (Condition 1). The co-simulation holds the commands over each macro step (expanded in the
+plant's velocities), so the errors settle at a small residual instead of exactly zero, first order in the step: at
+h = 0.02 s the asserted bound is 1 mm over the last 100 s, against initial errors of ~160 m. The error-controlled
+default takes steps up to 0.5 s once the loop is quiet: its residual on the sine is larger, 4.0e-3 m at most over
+600-1200 s (1e-12 m on the zig-zag's straight last segment); asserted below 5 mm over the last quarter.
 """
 
 from __future__ import annotations
@@ -19,14 +22,30 @@ LAST = 100.0  # [s] window at the end of the run in which the converged bounds a
 SETTLED = 1e-3  # [m] bound on |x_b/p|, |y_b/p| over that window (measured ~1e-4 m, see the module docstring)
 
 
+ADAPTIVE_SETTLED = 5e-3  # [m] bound on |x_b/p|, |y_b/p| over the last quarter, error-controlled default
+
+
 @pytest.fixture(scope="module")
 def sine():
-    return simulate("sine")
+    return simulate("sine", step=SINE.step)
 
 
 @pytest.fixture(scope="module")
 def zigzag():
-    return simulate("zigzag")
+    return simulate("zigzag", step=ZIGZAG.step)
+
+
+@pytest.mark.parametrize("case", [SINE, ZIGZAG], ids=["sine", "zigzag"])
+def test_default_error_controlled_run(case):
+    r = simulate(case.name)
+    assert r.complete and r.time[-1] == pytest.approx(case.stop_time) and r.step is None
+    log = r.step_log
+    assert sum(log.sizes) == pytest.approx(case.stop_time) and len(log.sizes) < 10_000
+    last = window(r, 0.75 * case.stop_time)
+    xbp, ybp = np.abs(r["controller.x_bp"][last]), np.abs(r["controller.y_bp"][last])
+    report(case.name + " error-controlled", max_x_bp=xbp.max(), max_y_bp=ybp.max(), steps=len(log.sizes))
+    assert xbp.max() < ADAPTIVE_SETTLED and ybp.max() < ADAPTIVE_SETTLED
+    assert r["controller.C_r"].min() > 0.1
 
 
 def window(res, t0, t1=np.inf):

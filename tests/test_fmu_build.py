@@ -71,21 +71,21 @@ def test_interface_names_match_the_spec(built_fmus):
     """Every variable name of docs/fmu-interfaces.md, with its causality."""
     spec = {
         "plant": {
-            "input": "T_u T_r V_x V_y",
+            "input": "T_u T_r V_x V_y dT_u_du_r dT_u_dv_r dT_u_dr dT_r_dr",
             "output": "x y psi u_r v_r r",
             "parameter": "m11 m22 m23 m32 m33 d11 d22 d23 d32 d33 b11 b22 b32 x0 y0 psi0 u0 v0 r0 max_substep",
         },
         "observer": {
-            "input": "x y psi u_r v_r",
-            "parameter": "kx1 ky1 kx2 ky2",
+            "input": "x y psi u_r v_r r",
+            "parameter": "kx1 ky1 kx2 ky2 predict_pose",
             "output": "x_hat y_hat Vx_hat Vy_hat dx_hat dy_hat dVx_hat dVy_hat ddVx_known ddVy_known",
         },
         "controller": {
             "input": "x y psi u_r v_r r Vx_hat Vy_hat dVx_hat dVy_hat ddVx_known ddVy_known",
             "output": "T_u T_r X Y N theta x_bp y_bp psi_d psi_tilde r_d r_tilde C_r g Delta tau_u tau_r "
-            "x_path y_path gamma_path kappa_path",
+            "x_path y_path gamma_path kappa_path dT_u_du_r dT_u_dv_r dT_u_dr dT_r_dr",
             "parameter": "u_rd k_u k1 k2 k_delta mu m11 m22 m23 m32 m33 d11 d22 d23 d32 d33 b11 b22 b32 "
-            "path sine_amplitude sine_half_wavelength sine_x_end theta0 max_substep predict_pose",
+            "path sine_amplitude sine_half_wavelength sine_x_end theta0 max_substep predict_pose transfer_delay",
         },
         "current": {"input": "theta", "output": "V_x V_y switched", "parameter": "Vx1 Vy1 Vx2 Vy2 switch_theta"},
     }

@@ -22,8 +22,9 @@ from vesselpf.model.plant import generalized_force, plant_rhs
 from vesselpf.resources import data_dir
 
 HERE = Path(__file__).resolve().parent
-ORIGINAL = "    return h.b11 * thrust, h.b22 * rudder, h.b32 * rudder\n"
-ALTERED = "    return 2.0 * h.b11 * thrust, h.b22 * rudder, h.b32 * rudder\n"
+#: the held commands' force in ``plant.held_rhs``, which the plant FMU steps
+ORIGINAL = "        X, Y, N = b11 * thrust, b22 * rudder, b32 * rudder\n"
+ALTERED = "        X, Y, N = 2.0 * b11 * thrust, b22 * rudder, b32 * rudder\n"
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +44,7 @@ def altered(tmp_path_factory):
 def expected_u(gain: float) -> float:
     f = generalized_force(SUPPLY_VESSEL, 3e5, 0.0)
     force = (gain * f[0], f[1], f[2])
-    return integrate(lambda s: plant_rhs(SUPPLY_VESSEL, s, force, (0.0, 0.0)), (0.0,) * 6, 2.0, 0.01)[3]
+    return integrate(lambda s: plant_rhs(SUPPLY_VESSEL, s, force, (0.0, 0.0)), (0.0,) * 6, 2.0, 0.05)[3]
 
 
 def test_module_names_differ(built_fmus, altered):
@@ -72,7 +73,7 @@ sys.path.insert(0, {str(HERE)!r})
 import vesselpf.model.plant as v
 from vesselpf.model.hull import SUPPLY_VESSEL
 assert v.__file__.startswith({str(altered[0])!r}), v.__file__
-assert v.generalized_force(SUPPLY_VESSEL, 1.0, 0.0)[0] == 2.0
+assert abs(v.held_rhs(SUPPLY_VESSEL, 1.0, 0.0, (0.0, 0.0))((0.0,) * 6)[3] * SUPPLY_VESSEL.m11 - 2.0) < 1e-12
 from conftest import FmuHarness
 out = {{}}
 for name, path in (("new", {str(built_fmus["plant"])!r}), ("old", {str(altered[1])!r})):

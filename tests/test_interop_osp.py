@@ -48,7 +48,7 @@ def theirs(built_fmus, tmp_path_factory):
 def master_run(theirs):
     from vesselpf.master import run
 
-    return run(theirs, stop=STOP, output_interval=EVERY)
+    return run(theirs, step=STEP, stop=STOP, output_interval=EVERY)  # the hosts' fixed step
 
 
 def _converged(tr):

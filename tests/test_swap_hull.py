@@ -133,14 +133,13 @@ def test_native_hull_rejects_a_singular_mass_matrix(hulls, open_fmu):
 
 # -- closed loop -----------------------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def our_run(built_fmus, tmp_path_factory):
-    """The built-in sine case with our VesselPlant, for comparison."""
-    from vesselpf.master import run
-    from vesselpf.ssp.systems import pack_case_archives
+def our_run():
+    """The sine case with our plant under the plain interface (commands held, no sensitivities) at the fixed step,
+    as the co-simulation runs it (``zoh_loop`` is that loop over our core, bit for bit with the FMUs), RK4
+    substeps of 0.01 s as their hull's default ``solver.max_step``."""
+    from vesselpf.analysis.verify import zoh_loop
 
-    d = tmp_path_factory.mktemp("cases")
-    sine = [p for p in pack_case_archives(d, built_fmus) if p.name == "sine.ssp"][0]
-    return run(sine, stop=STOP)
+    return zoh_loop(SINE, SINE.step, STOP, sensitivities=False, plant_substep=0.01)
 
 
 def _converged(res, prefix="controller"):
@@ -155,7 +154,7 @@ def test_swapped_native_hull_runs_the_sine_like_our_plant(hulls, ours, our_run, 
     from vesselpf.master import run
 
     ssp = swap_hull(hulls["tr"], EXAMPLES / "their_hull.toml", VESSEL_SSV, tmp_path / "theirs.ssp", "sine", ours)
-    res = run(ssp, stop=STOP)
+    res = run(ssp, step=SINE.step, stop=STOP)
     _converged(res)
     # the same model in another implementation: the same closed loop up to rounding
     assert np.allclose(res.columns["plant.pos.x"], our_run.columns["plant.x"], atol=1e-6)
@@ -178,13 +177,15 @@ def test_force_inputs_and_reference_point_offset(hulls, ours, our_run, tmp_path)
     data = tomllib.loads((EXAMPLES / "their_hull_xyn.toml").read_text())
     data["hull"]["ref_offset"] = 5.0
     ssp = swap_hull(hulls["xyn"], parse_mapping(data, "xyn"), VESSEL_SSV, tmp_path / "xyn.ssp", "sine", ours)
-    res = run(ssp, stop=STOP)
+    res = run(ssp, step=SINE.step, stop=STOP)
     _converged(res)
     # the reported point is 5 m ahead of the CG: the CG trajectory is the one of our plant
     psi = np.radians(res.columns["plant.heading"])
     x_cg = np.asarray(res.columns["plant.pos.x"]) - 5.0 * np.cos(psi)
     assert np.max(np.abs(x_cg - our_run.columns["plant.x"])) < 0.05
-    assert np.max(np.abs(np.asarray(res.columns["controller.x_bp"]) - our_run.columns["controller.x_bp"])) < 0.05
+    # x_b/p differs in the transient, where the held velocities of the two measured points differ (0.098 m at most;
+    # 1e-6 m at the end)
+    assert np.max(np.abs(np.asarray(res.columns["controller.x_bp"]) - our_run.columns["controller.x_bp"])) < 0.15
     # what the controller was told: the supply vessel expressed at the reference point
     hull = hull_from_ssv(VESSEL_SSV)
     assert hull.moved(5.0).pivot_offset() == pytest.approx(hull.pivot_offset() - 5.0)

@@ -44,6 +44,15 @@ def test_grid_expands_to_the_full_factorial_without_duplicates():
     assert r.parameters["plant.max_substep"] == 0.04 == r.step
 
 
+def test_a_study_without_a_step_uses_the_error_controlled_steps():
+    doc = _doc(current_speed=[1.0])
+    del doc["study"]["step"]
+    (r,) = parse_config(doc).runs()
+    assert r.step is None and "plant.max_substep" not in r.parameters  # substep = "step" needs a fixed step
+    doc["study"]["step"] = "adaptive"
+    assert parse_config(doc).runs()[0].step is None
+
+
 def test_initial_pose_is_the_pivot_point_converted_by_the_core():
     cfg = parse_config(_doc(x0=[-500.0], y0=[800.0], psi0_deg=[90.0]))
     (r,) = cfg.runs()
@@ -132,16 +141,16 @@ def _rows(path):
 
 
 def test_small_study_records_every_run_and_a_failed_one_is_not_fatal(client, tmp_path):
-    # step 0.1 s makes the plant's state non-finite within a second (a real failure, not a mock)
-    cfg = parse_config(_doc(current_speed=[0.5, 3.0], current_direction_deg=[90.0], step=[0.04, 0.1]))
+    # a fixed step of 1 s makes the plant's state non-finite within 10 s (a real failure, not a mock)
+    cfg = parse_config(_doc(current_speed=[0.5, 3.0], current_direction_deg=[90.0], step=[0.04, 1.0]))
     out = run_study(cfg, out_dir=tmp_path, client=client, progress=False)
     rows = _rows(out.table)
     assert out.runs == out.ran == len(rows) == 4 and not out.interrupted
     by = {(float(r["current_speed"]), float(r["step"])): r for r in rows}
     for speed in (0.5, 3.0):
-        bad = by[(speed, 0.1)]
+        bad = by[(speed, 1.0)]
         assert bad["status"] == "failed" and "plant" in bad["error"] and "not finite" in bad["error"]
-        assert float(bad["t_end"]) < 1.0
+        assert float(bad["t_end"]) < 10.0
         good = by[(speed, 0.04)]
         assert good["error"] == "" and float(good["t_end"]) == 200.0
         assert float(good["min_C_r"]) > 0 and good["condition1"] == "true"

@@ -19,10 +19,12 @@ from vesselpf.cases import SINE, ZIGZAG
 from vesselpf.cli import main
 from vesselpf.runner import simulate
 
-#: accuracy of the co-simulation at the case's default macro step (0.02 s), docs/verification.md: max distance
-#: to the reference over the first 300 s of the sine (transient included) and settled path error after 225 s
-DEFAULT_STEP_POSITION_ERROR = 2.5  # m (measured 1.94 m)
-DEFAULT_STEP_SETTLED_ERROR = 2e-4  # m (measured 1.1e-4 m, first order in the step; controller.predict_pose = 1)
+#: accuracy of the co-simulation at the fixed macro step 0.02 s, docs/verification.md: max distance to the
+#: reference over the first 300 s of the sine (transient included) and settled path error after 225 s
+DEFAULT_STEP_POSITION_ERROR = 3.2  # m (measured 2.65 m: the first second's spin at this step)
+DEFAULT_STEP_SETTLED_ERROR = 1e-4  # m (measured 3.7e-5 m, first order in the step)
+#: the error-controlled default: max distance to the reference over the first 100 s (where the error is made)
+ADAPTIVE_POSITION_ERROR = 0.1  # m (measured 0.086 m)
 
 
 # the reference solver with LSODA at rtol = atol = 1e-12: 10x cheaper than DOP853 at 1e-10 and within ~1e-8 m of it
@@ -91,13 +93,14 @@ def test_zoh_loop_converges_to_the_reference(sine300):
 
 
 def test_convergence_study_reports_unstable_steps(sine300):
-    rows = convergence(SINE, sine300, steps=(0.2, 0.04, 0.02), stop=30.0, engine="zoh")
+    # with the commands expanded in the plant's velocities fixed steps up to 0.25 s run; 1 s blows up at t = 9 s
+    rows = convergence(SINE, sine300, steps=(1.0, 0.04, 0.02), stop=30.0, engine="zoh")
     assert [r.complete for r in rows] == [False, True, True]
     assert "not finite" in rows[0].message
     assert rows[1].errors["position"] > rows[2].errors["position"]
     assert fitted_order(rows) > 1.0
     table = convergence_table(rows, settled_errors(sine300, 22.5))
-    assert table.count("\n") == len(rows) + 2 and "failed: at t = 0.4 s" in table
+    assert table.count("\n") == len(rows) + 2 and "failed: at t = 9 s" in table
 
 
 def test_cosimulation_at_the_default_step(sine300):
@@ -118,6 +121,18 @@ def test_cosimulation_at_the_default_step(sine300):
     assert checks["|V_N_hat| < u_rd"].passed
 
 
+def test_error_controlled_default_is_within_its_stated_accuracy(sine300):
+    """The case's default stepping (error-controlled) over the first 100 s, where the error is made: within 0.1 m of
+    the reference, with far fewer steps than a fixed step of that accuracy (0.004 s: 25 000)."""
+    cos = simulate("sine", stop=100.0)
+    assert cos.complete and cos.step is None
+    log = cos.step_log
+    assert compare(cos, sine300)["position"] < ADAPTIVE_POSITION_ERROR
+    assert 1000 < len(log.sizes) < 5000 and max(log.sizes) == pytest.approx(0.5)
+    assert min(log.sizes) < 1e-3  # small steps through the first second's spin
+    assert sum(log.sizes) == pytest.approx(100.0)
+
+
 def test_verify_command(capsys):
     # 20 s is too short for the errors to settle: the reference fails "psi~, r~ converge" and verify says so
     assert main(["verify", "sine", "--stop", "20"]) == 1
@@ -128,8 +143,9 @@ def test_verify_command(capsys):
     assert main(["verify", "sine", "--step", "-1"]) == 2
 
 
-#: the same for the zig-zag over its first 700 s (corner and current switch included), measured 2.85 m over 800 s
-DEFAULT_STEP_POSITION_ERROR_ZIGZAG = 3.5  # m
+#: the same for the zig-zag over its first 700 s (corner and current switch included), measured 4.37 m (the spin at
+#: this step, as on the sine)
+DEFAULT_STEP_POSITION_ERROR_ZIGZAG = 5.0  # m
 
 
 def test_zigzag_cosimulation_at_the_default_step(zigzag700):

@@ -99,10 +99,11 @@ BODIES = {
 }
 
 
-def build_fmu(kind: str, dest: Path, deps: dict[str, str] | None = None) -> tuple[Path, str]:
+def build_fmu(kind: str, dest: Path, deps: dict[str, str] | None = None, state: bool = False) -> tuple[Path, str]:
     """Build one test FMU of ``kind`` into ``dest``; returns (path, model identifier).
 
-    ``deps`` overrides the outputs' ``dependencies`` (output name -> space-separated input names, or None to omit).
+    ``deps`` overrides the outputs' ``dependencies`` (output name -> space-separated input names, or None to omit);
+    ``state``: declare canGetAndSetFMUstate (pythonfmu saves the registered variables).
     """
     from pythonfmu import FmuBuilder
 
@@ -112,7 +113,8 @@ def build_fmu(kind: str, dest: Path, deps: dict[str, str] | None = None) -> tupl
     src.mkdir(parents=True, exist_ok=True)
     script = src / f"{cls.lower()}.py"
     script.write_text(_HEADER.format(cls=cls) + body)
-    fmu = FmuBuilder.build_FMU(script, dest=Path(dest), needsExecutionTool="false")
+    options = {"canGetAndSetFMUstate": "true"} if state else {}
+    fmu = FmuBuilder.build_FMU(script, dest=Path(dest), needsExecutionTool="false", **options)
     set_dependencies(fmu, default_deps if deps is None else deps)
     return Path(fmu), cls
 

@@ -31,7 +31,7 @@ from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
 from scipy.optimize import brentq
 
 from ..cases import CaseStudy
-from ..model.control import ControlError, Controller, output_items
+from ..model.control import ControlError, Controller, Sensitivity, output_items
 from ..model.hull import PivotModel, cg_to_point, point_to_cg
 from ..model.observer import estimate, initial_state, lyapunov_W
 from ..model.paths import Path, PolylinePath
@@ -230,6 +230,8 @@ class ClosedLoop:
                 put("observer." + name, value)
             put("controller.theta", s[10])
             for name, value in output_items(out):
+                put("controller." + name, value)
+            for name, value in zip(Sensitivity._fields, self.controllers[mode.piece].sensitivities(meas)):
                 put("controller." + name, value)
             cur = self.current(mode.switched)
             put("current.V_x", cur[0])

@@ -81,12 +81,14 @@ class AdaptiveStepper:
                         refused = True
                         self._roll_back(t)
                         h = max(c.min_step, hh * c.shrink)
+                        log.retries.append((t, hh, math.inf, h))
                         continue
                     err, at = self.error(before, after)
                     if err > 1.0 and log.rollback and hh > c.min_step:
                         log.rejected += 1
                         self._roll_back(t)
                         h = max(c.min_step, hh * max(c.shrink, c.safety / err))
+                        log.retries.append((t, hh, err, h))
                         continue
                     break
                 log.times.append(t)

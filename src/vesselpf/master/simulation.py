@@ -368,7 +368,7 @@ class _Watchdog:
 
 def run(
     system,
-    step: float | None = None,
+    step: float | StepControl | None = None,
     stop: float | None = None,
     output_interval: float | None = None,
     csv_path: Path | None = None,
@@ -376,9 +376,10 @@ def run(
     progress: Callable[[float], None] | None = None,
     timeout: float | None = None,
 ) -> Result:
-    """Load and run ``system`` (.ssp, folder or .ssd); step/stop/output interval default to the SSD's experiment."""
+    """Load and run ``system`` (.ssp, folder or .ssd); step/stop/output interval default to the SSD's experiment
+    (its error-controlled steps if it declares them, else its fixed stepSize)."""
     sim = Simulation(system, parameters)
-    step = step if step is not None else sim.spec.step
+    step = step if step is not None else (sim.spec.step_control or sim.spec.step)
     stop = stop if stop is not None else sim.spec.stop_time
     if step is None or stop is None:
         sim.close()
@@ -386,5 +387,6 @@ def run(
             f"{sim.spec.location}: no {'macro step' if step is None else 'stop time'} given "
             f"and none in the SSD's DefaultExperiment"
         )
-    interval = output_interval if output_interval is not None else (sim.spec.output_interval or step)
+    fixed = step if not isinstance(step, StepControl) else None
+    interval = output_interval if output_interval is not None else (sim.spec.output_interval or fixed)
     return sim.run(step, stop, interval, csv_path, progress, timeout=timeout)

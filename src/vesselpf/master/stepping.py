@@ -65,6 +65,7 @@ class StepLog:
     limits: list[int] = field(default_factory=list)  #: index (in ``inputs``) of the input that set each error
     inputs: list[str] = field(default_factory=list)  #: '<component>.<input>' of every error-controlled input
     rejected: int = 0  #: steps retried because the error estimate exceeded 1
+    retries: list[tuple[float, float, float, float]] = field(default_factory=list)  #: (t, h tried, e, h next)
     discarded: int = 0  #: steps retried because an FMU refused them (fmi2Discard) or returned non-finite outputs
     rollback: bool = True  #: whether steps could be retried (every FMU can get and set its state)
 

@@ -293,12 +293,13 @@ def merged_parameters(spec, mds) -> dict[str, list[Param]]:
     return out
 
 
-def single_binding_ssp(src, dst) -> Path:
+def single_binding_ssp(src, dst, overrides: Mapping[str, float] | None = None) -> Path:
     """Copy the system ``src`` (.ssp, folder or .ssd) to the archive ``dst`` with one binding per component.
 
     Each component gets ``<component>.ssv`` (parameter set :data:`PARAMETER_SET`): libcosim applies only the first
     binding of a component and ecos one named parameter set (docs/interoperability.md). The SSD is otherwise
-    unchanged.
+    unchanged. ``overrides``: '<component>.<variable>' -> value, written into those files (for hosts that take no
+    overrides of their own).
     """
     from fmpy import read_model_description
 
@@ -312,6 +313,14 @@ def single_binding_ssp(src, dst) -> Path:
             p.write_bytes(spec.fmu_bytes(name))
             mds[name] = read_model_description(str(p), validate=False)
         params = merged_parameters(spec, mds)
+        for key, value in (overrides or {}).items():
+            cname, _, var = key.partition(".")
+            vtype = {v.name: v.type for v in mds[cname].modelVariables}.get(var) if cname in mds else None
+            if vtype not in ("Real", "Integer"):
+                raise ValueError(f"override {key!r}: not a Real or Integer variable of a component of {src}")
+            params[cname] = [p for p in params[cname] if p[0] != var] + [
+                (var, vtype, int(value) if vtype == "Integer" else float(value))
+            ]
         root = etree.fromstring(spec.ssd_bytes())
         files: dict[str, bytes] = {}
         for comp in root.iterfind("ssd:System/ssd:Elements/ssd:Component", NS):

@@ -40,7 +40,7 @@ ALIASES = {
     "ky1": "observer.ky1",
     "kx2": "observer.kx2",
     "ky2": "observer.ky2",
-    "step": "macro step of the master [s]",
+    "step": 'fixed macro step of the master [s] (absent or "adaptive": the system\'s error-controlled steps)',
 }
 _CONTROLLER = ("u_rd", "k_u", "k1", "k2", "k_delta", "mu", "theta0")
 _OBSERVER = ("kx1", "ky1", "kx2", "ky2")
@@ -74,7 +74,7 @@ class RunSpec:
     values: dict[str, float]  # study-level parameter values (the table's parameter columns)
     parameters: dict[str, float]  # '<component>.<variable>' -> value, passed to runner.simulate
     system: str
-    step: float
+    step: float | None  # None: the system's error-controlled steps
     stop: float
     output_interval: float
     settle_tolerance: float
@@ -88,7 +88,7 @@ class StudyConfig:
 
     name: str
     system: str
-    step: float
+    step: float | None  # None ("adaptive", the default): the system's error-controlled steps
     stop: float
     output_interval: float
     settle_tolerance: float = 1.0
@@ -129,11 +129,13 @@ class StudyConfig:
 
     def _spec(self, run_id: int, values: dict[str, float]) -> RunSpec:
         merged = {**self.fixed, **values}
-        step = float(merged.pop("step", self.step))
+        step = merged.pop("step", self.step)
+        step = None if step is None else float(step)
         params = resolve(merged, self.case, self.source)
         if self.substep == "step":
-            params.setdefault("plant.max_substep", step)
-            params.setdefault("controller.max_substep", step)
+            if step is not None:  # error-controlled steps keep the FMUs' own substeps
+                params.setdefault("plant.max_substep", step)
+                params.setdefault("controller.max_substep", step)
         elif self.substep is not None:
             params.setdefault("plant.max_substep", float(self.substep))
             params.setdefault("controller.max_substep", float(self.substep))
@@ -254,9 +256,10 @@ def parse_config(doc: dict, source: str = "<dict>") -> StudyConfig:
         if not p.is_absolute():
             p = (Path(source).parent / p) if Path(source).exists() else p
         system = str(p)
-    defaults = (case.step, case.stop_time, case.output_interval) if case else (None, None, None)
-    exp = {}
-    for k, d in zip(("step", "stop", "output_interval"), defaults):
+    defaults = (case.stop_time, case.output_interval) if case else (None, None)
+    step = st.get("step", "adaptive")  # absent or "adaptive": the system's own stepping (error-controlled)
+    exp = {"step": None if step == "adaptive" else _number(source, "[study] step", step)}
+    for k, d in zip(("stop", "output_interval"), defaults):
         v = st.get(k, d if k != "output_interval" or case else exp["step"])
         if v is None:
             raise ConfigError(f"{source}: [study] {k} is required for a system that is not a built-in case")

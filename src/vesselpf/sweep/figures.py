@@ -132,8 +132,7 @@ def _initial_position(cfg, rows, dest: Path) -> Path:
     fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8)
     fig.colorbar(sc, ax=axes, label=f"time to settle within {cfg.settle_tolerance:g} m of the path [s]", shrink=0.8)
     fig.suptitle(
-        f"{cfg.name}: {cfg.system}, step {cfg.step:g} s, stop {cfg.stop:g} s — {len(rows)} runs "
-        "(arrow: initial heading)"
+        f"{cfg.name}: {cfg.system}, {_stepping(cfg)}, stop {cfg.stop:g} s — {len(rows)} runs (arrow: initial heading)"
     )
     fig.savefig(dest, dpi=110)
     plt.close(fig)
@@ -195,7 +194,7 @@ def _current(cfg, rows, dest: Path) -> Path:
     c.legend(fontsize=7)
     fails = [r for r in rows if r["status"] in FAILED]
     fig.suptitle(
-        f"{cfg.name}: {cfg.system}, u_rd = {u_rd:g} m/s, step {cfg.step:g} s, stop {cfg.stop:g} s — "
+        f"{cfg.name}: {cfg.system}, u_rd = {u_rd:g} m/s, {_stepping(cfg)}, stop {cfg.stop:g} s — "
         f"{len(rows)} runs, {len(fails)} failed"
     )
     fig.tight_layout()
@@ -211,3 +210,7 @@ def _param(row: dict[str, str], name: str) -> float:
         return float(json.loads(row.get("parameters") or "{}").get(name, math.nan))
     except (ValueError, TypeError):
         return math.nan
+
+
+def _stepping(cfg) -> str:
+    return "error-controlled steps" if cfg.step is None else f"step {cfg.step:g} s"

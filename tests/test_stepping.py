@@ -1,0 +1,183 @@
+"""Error-controlled macro steps (master/stepping.py, master/adaptive.py): the error estimate on synthetic signals,
+step rejection with FMU-state rollback, refused steps retried, the output grid, and the built-in cases' default."""
+
+from __future__ import annotations
+
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers.master_fmus import BODIES, build_fmu, write_ssd
+
+from vesselpf.master import Simulation, SimulationError, StepControl
+from vesselpf.master.stepping import HoldError, StepLog, output_times
+
+OUT, IN = "output", "input"
+
+# y = u; doStep refuses (fmi2Discard) any step longer than max_dt
+BODIES["picky"] = (
+    """
+        self.u = 0.0
+        self.max_dt = 0.05
+        self.register_variable(Real("max_dt", causality=Fmi2Causality.parameter,
+                                    variability=Fmi2Variability.fixed))
+        self.register_variable(Real("u", causality=Fmi2Causality.input))
+        self.register_variable(Real("y", causality=Fmi2Causality.output, getter=lambda: self.u))
+
+    def do_step(self, t, dt):
+        return dt <= self.max_dt
+""",
+    {"y": "u"},
+)
+
+
+# -- the rules, on synthetic signals ------------------------------------------------------------------------------
+def test_hold_error_is_the_largest_scaled_change():
+    control = StepControl(tolerance=1e-2, relative_tolerance=1e-3)
+    e = HoldError(control, ["a.u", "b.u", "c.u"], [1.0, 100.0, 1.0])
+    # changes 0.01 (atol 0.01 + 1e-3 * 1), 0.5 (atol 1 + 1e-3 * 10), 0 -> a: 0.01 / 0.011, b: 0.5 / 1.01
+    err, at = e([1.0, 10.0, 5.0], [0.99, 9.5, 5.0])
+    assert at == 0 and err == pytest.approx(0.01 / 0.011)
+    err, at = e([1.0, 10.0, 5.0], [1.0, 12.0, 5.0])
+    assert at == 1 and err == pytest.approx(2.0 / (1.0 + 1e-3 * 12.0))
+    assert e([0.0, 0.0, 0.0], [0.0, 0.0, 0.0]) == (0.0, 0)
+
+
+@pytest.mark.parametrize(
+    "settings,word",
+    [
+        ({"tolerance": 0.0}, "tolerance"),
+        ({"relative_tolerance": -1.0}, "relative_tolerance"),
+        ({"max_step": 1e-7}, "exceeds"),
+        ({"initial_step": math.nan}, "initial_step"),
+        ({"growth": 0.5}, "growth"),
+    ],
+)
+def test_step_control_settings_are_checked(settings, word):
+    with pytest.raises(ValueError, match=word):
+        StepControl(**settings).check()
+
+
+def test_output_times_are_computed_and_end_at_stop():
+    assert output_times(0.0, 1.0, 0.25) == [0.25, 0.5, 0.75, 1.0]
+    assert output_times(0.0, 1.1, 0.5) == [0.5, 1.0, 1.1]
+    times = output_times(0.0, 1200.0, 0.1)
+    assert len(times) == 12000 and times[-1] == 1200.0 and times[4999] == 5000 * 0.1
+
+
+def test_step_log_summary():
+    log = StepLog(times=[0.0, 0.1], sizes=[0.1, 0.2], errors=[0.5, 0.9], limits=[1, 1], inputs=["a.u", "b.u"])
+    s = log.summary()
+    assert s["steps"] == 2 and s["max_step_s"] == 0.2 and s["max_error_estimate"] == 0.9
+    assert s["limiting_inputs"] == {"b.u": 2}
+
+
+# -- the loop, on small FMUs ----------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    d = tmp_path_factory.mktemp("fmus")
+    return {
+        "integrator": build_fmu("integrator", d, state=True),
+        "gain": build_fmu("gain", d, state=True),
+        "picky": build_fmu("picky", d, state=True),
+        "integrator_nostate": build_fmu("integrator", d),
+        "gain_nostate": build_fmu("gain", d),
+    }
+
+
+def decay(folder: Path, fmus, integrator="integrator", gain="gain", picky=False) -> Path:
+    """x' = -x (integrator x0 = 1, gain -1), optionally through the picky pass-through: x_{k+1} = (1 - h_k) x_k."""
+    res = folder / "resources"
+    res.mkdir(parents=True)
+    comps = {"int": (integrator, [("u", IN), ("x", OUT)]), "k": (gain, [("u", IN), ("y", OUT)])}
+    wires = [("int", "x", "k", "u", None), ("k", "y", "int", "u", None)]
+    if picky:
+        comps["p"] = ("picky", [("u", IN), ("y", OUT)])
+        wires = [("int", "x", "p", "u", None), ("p", "y", "k", "u", None), ("k", "y", "int", "u", None)]
+    docs = {}
+    for name, (kind, connectors) in comps.items():
+        path, model = fmus[kind]
+        shutil.copy(path, res / f"{model}.fmu")
+        docs[name] = (model, connectors)
+    write_ssd(folder, docs, wires, inline_params={"k": {"k": -1.0}, "int": {"x0": 1.0}}, stop=4.0)
+    return folder
+
+
+def exact(log: StepLog) -> float:
+    """x after the accepted steps: the product of (1 - h) (explicit Euler on a held input is the exact step)."""
+    return float(np.prod([1.0 - h for h in log.sizes]))
+
+
+def test_steps_follow_the_error_and_land_on_the_output_times(tmp_path, fmus):
+    control = StepControl(tolerance=1e-3, relative_tolerance=0.0, initial_step=1e-3, max_step=0.5)
+    res = Simulation(decay(tmp_path / "d", fmus)).run(control, 4.0, 0.5)
+    log = res.step_log
+    assert res.complete and res.step is None and res.output_interval == 0.5
+    np.testing.assert_allclose(res.time, np.arange(9) * 0.5, rtol=0, atol=1e-12)
+    assert res.time[-1] == 4.0 and sum(log.sizes) == pytest.approx(4.0, abs=1e-12)
+    assert max(log.errors) <= 1.0 and log.rollback
+    # |dx| = h |x| <= tol: the steps grow as x decays, up to max_step
+    assert log.sizes[0] < log.sizes[len(log.sizes) // 2] < log.sizes[-1] <= 0.5
+    assert res.columns["int.x"][-1] == pytest.approx(exact(log), rel=1e-12)
+    assert set(log.limiting) <= {"k.u", "int.u"}
+
+
+def test_a_rejected_step_leaves_no_trace(tmp_path, fmus):
+    """A step rejected and retried shorter gives the same run, bit for bit, as starting with the shorter step."""
+    control = StepControl(tolerance=1e-3, relative_tolerance=0.0, initial_step=0.4, max_step=0.5)
+    first = Simulation(decay(tmp_path / "a", fmus)).run(control, 4.0, 0.5)
+    log = first.step_log
+    at_start = [r for r in log.retries if r[0] == 0.0]
+    assert at_start and at_start[0][1] == 0.25  # 0.4, shortened to land on the output time 0.5 in two steps
+    retry = at_start[-1][3]
+    again = Simulation(decay(tmp_path / "b", fmus)).run(
+        StepControl(tolerance=1e-3, relative_tolerance=0.0, initial_step=retry, max_step=0.5), 4.0, 0.5
+    )
+    assert again.step_log.sizes == log.sizes and again.step_log.rejected == log.rejected - len(at_start)
+    for name, col in first.columns.items():
+        assert col.tolist() == again.columns[name].tolist(), name
+    assert first.columns["int.x"][-1] == pytest.approx(exact(log), rel=1e-12)
+
+
+def test_a_refused_step_is_retried_shorter(tmp_path, fmus):
+    control = StepControl(tolerance=1.0, initial_step=0.2, max_step=0.5)
+    res = Simulation(decay(tmp_path / "p", fmus, picky=True)).run(control, 1.0, 0.5)
+    log = res.step_log
+    assert res.complete and log.discarded >= 1 and max(log.sizes) <= 0.05
+    assert res.columns["int.x"][-1] == pytest.approx(exact(log), rel=1e-12)
+
+
+def test_without_fmu_state_steps_are_not_retried(tmp_path, fmus):
+    control = StepControl(tolerance=1e-3, relative_tolerance=0.0, initial_step=0.4, max_step=0.5)
+    res = Simulation(decay(tmp_path / "n", fmus, "integrator_nostate", "gain_nostate")).run(control, 4.0, 0.5)
+    log = res.step_log
+    assert res.complete and not log.rollback and log.rejected == 0
+    assert log.errors[0] > 1.0 and log.sizes[1] < log.sizes[0]  # the error only sets the next step
+
+
+def test_a_refusal_at_the_smallest_step_stops_the_run(tmp_path, fmus):
+    control = StepControl(tolerance=1.0, initial_step=0.2, min_step=0.1, max_step=0.5)
+    with pytest.raises(SimulationError, match="fmi2DoStep") as err:
+        Simulation(decay(tmp_path / "s", fmus, picky=True)).run(control, 1.0, 0.5)
+    assert err.value.result is not None and not err.value.result.complete
+
+
+# -- the built-in case -----------------------------------------------------------------------------------------
+def test_case_rollback_reproduces_the_shorter_first_step():
+    """On the sine's four FMUs (fmi2GetFMUstate through pythonfmu): a run whose first step is rejected equals, bit
+    for bit, the run that starts with the retried step."""
+    from vesselpf.runner import built_case
+
+    control = StepControl(tolerance=2e-3, relative_tolerance=2e-2, initial_step=0.01, max_step=0.5)
+    first = Simulation(built_case("sine")).run(control, 2.0, 0.5)
+    log = first.step_log
+    at_start = [r for r in log.retries if r[0] == 0.0]
+    assert at_start and log.rejected >= 1
+    again = Simulation(built_case("sine")).run(
+        StepControl(tolerance=2e-3, relative_tolerance=2e-2, initial_step=at_start[-1][3], max_step=0.5), 2.0, 0.5
+    )
+    assert again.step_log.sizes == log.sizes
+    for name, col in first.columns.items():
+        assert col.tolist() == again.columns[name].tolist(), name
