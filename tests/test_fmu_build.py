@@ -77,7 +77,7 @@ def test_interface_names_match_the_spec(built_fmus):
         },
         "observer": {
             "input": "x y psi u_r v_r r",
-            "parameter": "kx1 ky1 kx2 ky2 predict_pose",
+            "parameter": "kx1 ky1 kx2 ky2 predict_pose transfer_delay",
             "output": "x_hat y_hat Vx_hat Vy_hat dx_hat dy_hat dVx_hat dVy_hat ddVx_known ddVy_known",
         },
         "controller": {

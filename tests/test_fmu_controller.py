@@ -10,6 +10,7 @@ from vesselpf.model.control import ControlError, Controller, ControllerGains, ou
 from vesselpf.model.hull import SUPPLY_VESSEL
 from vesselpf.model.observer import CurrentEstimate
 from vesselpf.model.paths import make_path
+from vesselpf.model.plant import SENSITIVITIES as SENSITIVITY_NAMES
 
 MEAS = ["x", "y", "psi", "u_r", "v_r", "r"]
 EST = ["Vx_hat", "Vy_hat", "dVx_hat", "dVy_hat", "ddVx_known", "ddVy_known"]
@@ -161,3 +162,27 @@ def test_fmu_state_includes_theta_and_cache(built_fmus, open_fmu):
             assert fmu.step(0.5) == 0
             again.append(fmu.get(*outputs))
         assert again == first
+
+
+def test_transfer_delay_predicts_stale_inputs(built_fmus, open_fmu):
+    """Driven as libcosim drives it (step, read the outputs, then set the new inputs): with transfer_delay the
+    outputs read after a step are the law at the measurement carried forward over the delay under the commands
+    read before the step; with fresh inputs (vesselpf's master) nothing is predicted."""
+    h = 0.1
+    fmu = open_fmu(built_fmus["controller"])
+    fmu.initialize(theta0=150.0, transfer_delay=h, **GENERIC)
+    ctrl = Controller(SUPPLY_VESSEL, make_path(1), ControllerGains())
+    meas = tuple(GENERIC[n] for n in MEAS)
+    fresh = core_outputs(ctrl, 150.0, GENERIC)
+    names = ["T_u", "T_r", *SENSITIVITY_NAMES]
+    assert fmu.get(*names) == [fresh[n] for n in names]  # inputs set at this communication point: no prediction
+    assert fmu.step(h) == 0
+    theta = ctrl.advance_theta(150.0, meas, GENERIC["Vx_hat"], GENERIC["Vy_hat"], h, 0.5)
+    sens = tuple(fresh[n] for n in SENSITIVITY_NAMES)
+    moved = ctrl.predict_measurement(meas, GENERIC["Vx_hat"], GENERIC["Vy_hat"], fresh["T_u"], fresh["T_r"], sens, h)
+    want = core_outputs(ctrl, theta, dict(GENERIC, **dict(zip(MEAS, moved))))
+    got = fmu.get(*names, "x_bp", "y_bp")
+    assert got == [want[n] for n in [*names, "x_bp", "y_bp"]]
+    assert moved[0] != meas[0] and moved[2] != meas[2]
+    fmu.set(x=GENERIC["x"])  # the host sets the inputs: fresh again, no prediction
+    assert fmu.get("x_bp") == [core_outputs(ctrl, theta, GENERIC)["x_bp"]]

@@ -7,7 +7,14 @@ import pytest
 from fmpy import simulate_fmu
 
 from vesselpf.model.integrate import integrate
-from vesselpf.model.observer import ObserverGains, estimate, initial_state, observer_rhs, predicted_step
+from vesselpf.model.observer import (
+    ObserverGains,
+    carried_pose,
+    estimate,
+    initial_state,
+    observer_rhs,
+    predicted_step,
+)
 
 STATE = ["x_hat", "y_hat", "Vx_hat", "Vy_hat"]
 RATES = ["dx_hat", "dy_hat", "dVx_hat", "dVy_hat", "ddVx_known", "ddVy_known"]
@@ -109,3 +116,21 @@ def test_fmu_state(built_fmus, open_fmu):
     fmu.set(x=6.0)
     again = [fmu.get(*STATE + RATES)] + [fmu.get(*STATE + RATES) for _ in range(3) if fmu.step(0.4) == 0]
     assert len(first) == 4 and again == first
+
+
+def test_transfer_delay_carries_stale_inputs_forward(built_fmus, open_fmu):
+    """Read after a step and before the host sets the new inputs (libcosim, ecos), the rates use the measured pose
+    carried forward over transfer_delay by the kinematics; right after the inputs are set, the inputs themselves."""
+    gains, h = ObserverGains(), 0.2
+    meas = dict(x=12.0, y=190.0, psi=1.2, u_r=4.0, v_r=-0.3)
+    fmu = open_fmu(built_fmus["observer"])
+    fmu.initialize(transfer_delay=h, r=0.03, **meas)
+    assert fmu.step(h) == 0
+    state = predicted_step(gains, initial_state(12.0, 190.0), *meas.values(), 0.03, h)
+    assert fmu.get(*STATE) == list(state)
+    pose = carried_pose(*meas.values(), 0.03, state[2], state[3], h)
+    want = estimate(gains, state, *pose, meas["u_r"], meas["v_r"])
+    assert fmu.get("dVx_hat", "ddVy_known") == [want.dVx_hat, want.ddVy_known]
+    fmu.set(x=12.0)
+    now = estimate(gains, state, *meas.values())
+    assert fmu.get("dVx_hat", "ddVy_known") == [now.dVx_hat, now.ddVy_known]

@@ -117,3 +117,20 @@ def test_libcosim_runs_the_builtin_sine(built_fmus, tmp_path):
 
     sine = [p for p in pack_case_archives(tmp_path, built_fmus) if p.name == "sine.ssp"][0]
     _converged(osp.run_libcosim(sine, STEP, STOP, EVERY, RECORD))  # the archive exactly as `vesselpf build` writes it
+
+
+def test_transfer_delay_gives_libcosim_the_masters_accuracy(built_fmus, tmp_path):
+    """libcosim passes values on after the step: the controller's and observer's measured inputs arrive one step
+    late. With transfer_delay = h they are carried forward over that step (docs/interoperability.md): the
+    along-track offset of about -h theta' disappears and the settled errors are those of our master."""
+    from vesselpf.ssp.systems import pack_case_archives
+    from vesselpf.ssp.write import single_binding_ssp
+
+    sine = [p for p in pack_case_archives(tmp_path, built_fmus) if p.name == "sine.ssp"][0]
+    delayed = single_binding_ssp(
+        sine, tmp_path / "delayed.ssp", {"controller.transfer_delay": STEP, "observer.transfer_delay": STEP}
+    )
+    plain, predicted = (osp.run_libcosim(s, STEP, STOP, EVERY, RECORD) for s in (sine, delayed))
+    theta_rate = (plain.columns["controller.theta"][-1] - plain.columns["controller.theta"][-2]) / EVERY
+    assert abs(plain.columns["controller.x_bp"][-1] + STEP * theta_rate) < 0.01 * STEP * theta_rate
+    assert abs(predicted.columns["controller.x_bp"][-1]) < 1e-5 and abs(predicted.columns["controller.y_bp"][-1]) < 1e-3

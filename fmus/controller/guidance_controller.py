@@ -79,7 +79,7 @@ class GuidanceController(VesselFmu):
         "with current compensation, yaw law COG-eq:tau_rgl, path-variable update COG-eq:teta; vesselpf"
     )
     #: the cached outputs are recomputed from theta and the inputs after a restore
-    internal_state = ("_theta", "_now", "_inputs_at", "_read", "_in_force")
+    internal_state = ("_theta", "_read", "_in_force")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -126,8 +126,6 @@ class GuidanceController(VesselFmu):
         declare_hull(self, SUPPLY_VESSEL)
         self._declare_options()
         self._theta = 0.0
-        self._now = 0.0  # the current communication point (setupExperiment, then the end of each doStep)
-        self._inputs_at = 0.0  # the communication point at which the inputs were set last
         self._read: dict[str, float] = {}  # the commands and sensitivities as the host read them last
         self._in_force: dict[str, float] = {}  # ... as read before the last doStep: what the plant applies now
         self._out = None  # cached outputs for the current theta and inputs (None: to compute)
@@ -181,9 +179,6 @@ class GuidanceController(VesselFmu):
     def _build_key(self) -> tuple:
         return tuple(self.value(n) for n in self._parameters)
 
-    def setup_experiment(self, start_time, stop_time, tolerance):
-        self._now = self._inputs_at = float(start_time)
-
     def configure(self):
         self.controller, self._built_for = self._build(), self._build_key()
         h = self.value("max_substep")
@@ -202,7 +197,6 @@ class GuidanceController(VesselFmu):
 
     def inputs_changed(self):
         self._out = self._sens = None
-        self._inputs_at = self._now
 
     def _note(self, name: str, value: float) -> float:
         self._read[name] = value
@@ -213,7 +207,7 @@ class GuidanceController(VesselFmu):
         they were set before the current communication point (a host that passes values on after the step)."""
         meas = self.values(MEAS)
         delay, force = self.value("transfer_delay"), self._in_force
-        if delay > 0 and self._inputs_at < self._now and "T_u" in force and "T_r" in force:
+        if delay > 0 and self.inputs_are_stale() and "T_u" in force and "T_r" in force:
             sens = tuple(force.get(n, 0.0) for n in SENSITIVITY_OUTPUTS)
             Vx, Vy = self.values(("Vx_hat", "Vy_hat"))
             meas = self.controller.predict_measurement(meas, Vx, Vy, force["T_u"], force["T_r"], sens, delay)
@@ -257,6 +251,5 @@ class GuidanceController(VesselFmu):
             return f"theta = {theta!r} after the step is not finite (a smaller step may help)"
         self._theta = theta
         self._in_force = dict(self._read)
-        self._now = t + dt
-        self._out = None
+        self._out = self._sens = None
         return None

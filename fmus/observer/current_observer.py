@@ -5,11 +5,20 @@ Over a step the measured pose is carried along by the kinematics at the held vel
 substeps with every input held).
 """
 
+import math
 from dataclasses import fields
 
 from vesselpf.fmu.shell import VesselFmu, first_non_finite
 from vesselpf.model.integrate import integrate
-from vesselpf.model.observer import Estimate, ObserverGains, estimate, initial_state, observer_rhs, predicted_step
+from vesselpf.model.observer import (
+    Estimate,
+    ObserverGains,
+    carried_pose,
+    estimate,
+    initial_state,
+    observer_rhs,
+    predicted_step,
+)
 
 INPUTS = ("x", "y", "psi", "u_r", "v_r")
 STATE = ("x_hat", "y_hat", "Vx_hat", "Vy_hat")
@@ -73,6 +82,14 @@ class CurrentObserver(VesselFmu):
             "and current estimate (closed form); 0: hold it (RK4 substeps of 0.01 s)",
             integer=True,
         )
+        self.parameter(
+            "transfer_delay",
+            0.0,
+            "s",
+            "known delay of the measured inputs in the host (one macro step in libcosim and ecos, 0 in vesselpf's "
+            "master): inputs older than the current communication point are carried forward over it by the "
+            "kinematics before the rates are evaluated (docs/interoperability.md)",
+        )
         self.gains = defaults
         self._state = initial_state(*self.values(("x", "y")))
         self._rates = None  # cached rate outputs for the current inputs and state (None: to compute)
@@ -109,6 +126,9 @@ class CurrentObserver(VesselFmu):
 
     def configure(self):
         self.gains = ObserverGains(**{n: self.value(n) for n in GAINS}).validate()
+        delay = self.value("transfer_delay")
+        if not (delay >= 0 and math.isfinite(delay)):
+            raise ValueError(f"parameter transfer_delay = {delay!r} must be finite and non-negative")
         bad = first_non_finite(zip(("x", "y"), self.values(("x", "y"))))
         if bad:
             raise ValueError(f"input {bad} is not finite: the estimate starts at the measured position")
@@ -129,7 +149,12 @@ class CurrentObserver(VesselFmu):
             bad = self.check_inputs()
             if bad:
                 raise ValueError(bad)
-            self._rates = estimate(self.gains, self._state, *self.values(INPUTS))
+            meas = self.values(INPUTS)
+            delay = self.value("transfer_delay")
+            if delay > 0 and self.inputs_are_stale():
+                pose = carried_pose(*meas, self.value("r"), self._state[2], self._state[3], delay)
+                meas = (*pose, meas[3], meas[4])
+            self._rates = estimate(self.gains, self._state, *meas)
         return self._rates
 
     def step(self, t, dt):

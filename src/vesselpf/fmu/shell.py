@@ -131,6 +131,8 @@ class VesselFmu(Fmi2Slave):
         self._last_out: dict[str, float] = {}  # last good value of each output (0 before the first one)
         self._in_init = True  # until exitInitializationMode: outputs follow the values set so far
         self._configured = False  # configure() ran on the current parameters and inputs
+        self._now = 0.0  # the current communication point: setupExperiment's start, then the end of each doStep
+        self._inputs_at = 0.0  # the communication point at which an input was set last
         self._real_get: dict[int, Callable[[], float]] = {}  # value reference -> getter of a Real variable
         self._real_set: dict[int, tuple[str, bool]] = {}  # value reference -> (name, is an input)
 
@@ -240,7 +242,16 @@ class VesselFmu(Fmi2Slave):
         if self._in_init:
             self._configured = False
         if changed:
+            self._inputs_at = self._now
             self.inputs_changed()
+
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._now = self._inputs_at = float(start_time)
+
+    def inputs_are_stale(self) -> bool:
+        """Whether the inputs were set before the current communication point: a host that steps first and
+        transfers values afterwards (libcosim, ecos) reads the outputs of a step before it sets the new inputs."""
+        return self._inputs_at < self._now
 
     def _get_output(self, name: str, getter: Callable[[], float]) -> float:
         """Value of an output; on failure or a non-finite value: log once, return its last good value."""
@@ -270,6 +281,7 @@ class VesselFmu(Fmi2Slave):
         if self._in_init:
             self._configured = False
         if name in self._input_set:
+            self._inputs_at = self._now
             self.inputs_changed()
 
     def value(self, name: str):
@@ -322,6 +334,7 @@ class VesselFmu(Fmi2Slave):
                 f"state and outputs keep their last values",
             )
         self.clear_failure()
+        self._now = current_time + step_size
         return True
 
     @staticmethod
@@ -359,6 +372,7 @@ class VesselFmu(Fmi2Slave):
             "internal": internal,
             "last_out": dict(self._last_out),
             "failure": [self._failure_key, self._config_error],
+            "time": [self._now, self._inputs_at],
         }
 
     def _set_fmu_state(self, state):
@@ -372,6 +386,7 @@ class VesselFmu(Fmi2Slave):
             setattr(self, attr, value)
         self._last_out = dict(state["last_out"])
         self._failure_key, self._config_error = state["failure"]
+        self._now, self._inputs_at = state.get("time", (self._now, self._inputs_at))
         try:
             self.restored()
         except Exception as exc:

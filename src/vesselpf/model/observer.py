@@ -96,6 +96,13 @@ def held_turn(psi: float, r: float, dt: float) -> tuple[float, float]:
     return scale * math.cos(mid), scale * math.sin(mid)
 
 
+def carried_pose(x, y, psi, u, v, r, Vx, Vy, dt: float) -> tuple[float, float, float]:
+    """The measured pose carried forward over ``dt`` by the kinematics at held velocities, yaw rate and current
+    (x, y)' = R(psi) [u_r, v_r] + V, psi' = r (for an input that reaches the observer ``dt`` late)."""
+    cx, sx = held_turn(psi, r, dt)
+    return x + u * cx - v * sx + Vx * dt, y + u * sx + v * cx + Vy * dt, psi + r * dt
+
+
 def _decay_integrals(k: float, dt: float) -> tuple[float, float, float]:
     """(e^-k dt, int_0^dt e^-k t dt, int_0^dt (1 - e^-k t) dt) without cancellation for small k dt."""
     a = k * dt
