@@ -151,14 +151,35 @@ def _c_r(ax, f: Figure) -> None:
     ax.set(xlabel="t [s]", ylabel=r"$C_r$", title=f"{f.title}$C_r$ (Condition 1: bounded away from zero)")
 
 
-#: (file, columns it needs, figure size, rows of axes, drawing function)
-FIGURES: list[tuple[str, tuple[str, ...], tuple[float, float], int, Callable]] = [
+def _steps(axes, f: Figure) -> None:
+    """h(t) of an error-controlled run, the rejected attempts, and the error estimate of each accepted step."""
+    log = f.result.step_log
+    t, h, e = np.asarray(log.times), np.asarray(log.sizes), np.asarray(log.errors)
+    axes[0].semilogy(t, h, "C0", lw=1, label=f"accepted ({len(h)} steps)")
+    if log.retries:
+        rt, rh = np.array([(r[0], r[1]) for r in log.retries]).T
+        axes[0].semilogy(rt, rh, "C3x", ms=4, label=f"rejected or refused ({len(log.retries)})")
+    axes[0].set(ylabel="macro step h [s]", title=f"{f.title}error-controlled macro steps")
+    axes[0].legend(loc="lower right")
+    axes[1].semilogy(t, np.maximum(e, 1e-12), "C2", lw=0.8)
+    axes[1].axhline(1.0, color="k", lw=0.8)
+    axes[1].set(xlabel="t [s]", ylabel="error estimate e", ylim=(1e-4, 3.0))
+
+
+def _has_steps(result) -> bool:
+    log = getattr(result, "step_log", None)
+    return log is not None and len(log.sizes) > 0
+
+
+#: (file, columns it needs or a test of the result, figure size, rows of axes, drawing function)
+FIGURES: list[tuple[str, tuple[str, ...] | Callable, tuple[float, float], int, Callable]] = [
     ("path.png", ("plant.x", "plant.y", "plant.psi"), (12, 5), 1, _path),
     ("errors.png", ("controller.x_bp", "controller.y_bp"), (9, 4.5), 1, _errors),
     ("current.png", ("observer.Vx_hat", "observer.Vy_hat"), (9, 4.5), 1, _current),
     ("sway_yaw.png", ("plant.v_r", "plant.r"), (9, 5.5), 2, _sway_yaw),
     ("surge.png", ("plant.u_r",), (9, 3.8), 1, _surge),
     ("C_r.png", ("controller.C_r",), (9, 3.8), 1, _c_r),
+    ("steps.png", _has_steps, (9, 5.5), 2, _steps),
 ]
 
 
@@ -177,7 +198,7 @@ def make_figures(
     f = Figure(result, case, f"{case.name}: " if case is not None else "", hull_every, zoom_last)
     written: list[Path] = []
     for name, needs, size, rows, draw in FIGURES if figures is None else figures:
-        if not all(n in result.columns for n in needs):
+        if not (needs(result) if callable(needs) else all(n in result.columns for n in needs)):
             continue
         fig, axes = plt.subplots(rows, 1, figsize=size, sharex=rows > 1)
         draw(axes, f)

@@ -59,14 +59,14 @@ UNITS: dict[str, dict[str, int]] = {
 #: nominal values (FMI ``nominal``) of the case studies' coupling signals, by variable name. A master scales the
 #: absolute tolerance of its step-size control by them (``vesselpf.master.stepping``): a hold error of tol x nominal
 #: is what a step may make. Positions, angles, speeds and the current: their typical magnitude in the case studies
-#: (the yaw rate's in a manoeuvre, 1 rad/s). The two
-#: commands: the scale at which their hold error matters, not their size: the plant closes their fast feedback
-#: itself (``plant.SENSITIVITIES``; |dT_u/du_r| ~ 6e5 N.s/m, |dT_r/dr| ~ 2e3 s), so thrust errors of 1e7 tol N and
-#: rudder errors of 100 tol rad shift u_r and r by no more than a few times their own tolerance. The sensitivities:
-#: holding one makes an error of (its change) x (the velocity's change over the step), second order; with the
-#: velocity's change within its tolerance, a change of nominal(T) / nominal(velocity) is harmless, and their
-#: nominal is that over the default tolerance 5e-3 (x 200). The values were chosen with the step counts and errors
-#: measured in docs/performance.md.
+#: (the yaw rate's in a manoeuvre, 1 rad/s). The two commands: the scale at which their hold error matters, not their
+#: size. The plant closes their fast velocity feedback itself (``plant.SENSITIVITIES``), so a command error shifts the
+#: velocity the plant settles to by the error over the sensitivity: T_u's nominal is |dT_u/du_r| (6.3e5 N.s/m) x
+#: nominal(u_r), T_r's is |dT_r/dr| (~2000 s) x nominal(r), and the velocity moves by at most its own tolerance. The
+#: sensitivities: holding one makes an error of (its change) x (the velocity's change over the step), second order;
+#: with the velocity's change within its tolerance, a change of nominal(T) / nominal(velocity) is harmless, and their
+#: nominal is that over the default tolerance 2e-3 (x 500). Measured with them: docs/performance.md.
+_T_U, _T_R = 6.3e5 * 5.0, 2000.0 * 1.0
 NOMINALS: dict[str, float] = {
     "x": 1000.0,
     "y": 1000.0,
@@ -80,15 +80,15 @@ NOMINALS: dict[str, float] = {
     "dVy_hat": 0.1,
     "ddVx_known": 0.1,
     "ddVy_known": 0.1,
-    "T_u": 1e7,
-    "T_r": 100.0,
+    "T_u": _T_U,
+    "T_r": _T_R,
     "theta": 1000.0,
     "V_x": 1.0,
     "V_y": 1.0,
-    "dT_u_du_r": 200 * 1e7 / 5.0,
-    "dT_u_dv_r": 200 * 1e7 / 1.0,
-    "dT_u_dr": 200 * 1e7 / 1.0,
-    "dT_r_dr": 200 * 100.0 / 1.0,
+    "dT_u_du_r": 500 * _T_U / 5.0,
+    "dT_u_dv_r": 500 * _T_U / 1.0,
+    "dT_u_dr": 500 * _T_U / 1.0,
+    "dT_r_dr": 500 * _T_R / 1.0,
 }
 
 #: exceptions the core raises for inputs or parameters it cannot use (VesselError, ControlError are ValueErrors)
