@@ -19,6 +19,11 @@ RESULTS = ROOT / "benchmarks" / "results"
 REF_FILE = RESULTS / "reference_sine_dop853_1e-10.npz"
 
 
+def ref_file(case: str) -> Path:
+    """The cached accurate reference of a case (DOP853, rtol = atol = 1e-10)."""
+    return REF_FILE if case == "sine" else RESULTS / f"reference_{case}_dop853_1e-10.npz"
+
+
 def peak_mb() -> float:
     """Peak resident set size of this process [MB] (Linux: ru_maxrss in kB)."""
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
@@ -34,32 +39,45 @@ def since(start):
 
 
 # -- the accurate reference (truth for every error) --------------------------------------------------------------
-def accurate_reference():
-    """DOP853 at rtol = atol = 1e-10 on the sine (about 1e-9 m), computed once and cached in benchmarks/results."""
+def accurate_reference(case: str = "sine"):
+    """DOP853 at rtol = atol = 1e-10 (about 1e-9 m), computed once per case and cached in benchmarks/results."""
     from vesselpf.analysis.reference import ReferenceResult, solve_reference
-    from vesselpf.cases import SINE
+    from vesselpf.cases import CASES
 
-    if REF_FILE.is_file():
-        d = np.load(REF_FILE)
+    path = ref_file(case)
+    if path.is_file():
+        d = np.load(path)
         cols = {k.replace("__", "."): d[k] for k in d.files if k not in ("time", "meta")}
         return ReferenceResult(d["time"], cols, True), json.loads(str(d["meta"]))
     start = clock()
-    ref = solve_reference(SINE, output_interval=0.5)
+    ref = solve_reference(CASES[case], output_interval=0.5)
     wall, cpu = since(start)
     meta = {"wall_s": wall, "cpu_s": cpu, "nfev": ref.nfev, "method": "DOP853", "rtol": 1e-10, "atol": 1e-10}
     RESULTS.mkdir(parents=True, exist_ok=True)
-    np.savez(
-        REF_FILE, time=ref.time, meta=json.dumps(meta), **{k.replace(".", "__"): v for k, v in ref.columns.items()}
-    )
+    np.savez(path, time=ref.time, meta=json.dumps(meta), **{k.replace(".", "__"): v for k, v in ref.columns.items()})
     return ref, meta
 
 
-def errors(result, ref) -> dict:
+def pivot_error(result, ref, case: str = "sine") -> float:
+    """max over the run of the distance between the pivot points of ``result`` and ``ref`` at ``result``'s times."""
+    from vesselpf.cases import CASES
+
+    eps = CASES[case].hull.pivot_offset()
+    t, tr = np.asarray(result.time), np.asarray(ref.time)
+    keep = t <= tr[-1] + 1e-9
+    c = {k: np.asarray(result.columns[k])[keep] for k in ("plant.x", "plant.y", "plant.psi")}
+    px, py = c["plant.x"] + eps * np.cos(c["plant.psi"]), c["plant.y"] + eps * np.sin(c["plant.psi"])
+    rx, ry = (np.interp(t[keep], tr, np.asarray(ref.columns[k])) for k in ("pivot.x", "pivot.y"))
+    return float(np.max(np.hypot(px - rx, py - ry)))
+
+
+def errors(result, ref, case: str = "sine") -> dict:
     from vesselpf.analysis.verify import compare, settled_errors
 
     c = compare(result, ref)
     return {
         "position_m": c["position"],
+        "pivot_position_m": pivot_error(result, ref, case),
         "x_bp_m": c["controller.x_bp"],
         "y_bp_m": c["controller.y_bp"],
         "V_hat_mps": max(c["observer.Vx_hat"], c["observer.Vy_hat"]),
@@ -69,7 +87,7 @@ def errors(result, ref) -> dict:
 
 # -- tasks ------------------------------------------------------------------------------------------------------------
 def task_reference(args):
-    _, meta = accurate_reference()
+    _, meta = accurate_reference(args.get("case", "sine"))
     return meta
 
 
@@ -190,13 +208,15 @@ def task_core_loop(args):
 def task_monolithic(args):
     """solve_reference (solve_ivp-style stepping) at a loose tolerance: cost and error vs the accurate one."""
     from vesselpf.analysis.reference import solve_reference
-    from vesselpf.cases import SINE
+    from vesselpf.cases import CASES
 
-    ref, _ = accurate_reference()
+    case = args.get("case", "sine")
+    ref, _ = accurate_reference(case)
     start = clock()
-    res = solve_reference(SINE, output_interval=0.5, rtol=args["rtol"], atol=args["atol"], method=args["method"])
+    res = solve_reference(CASES[case], output_interval=0.5, rtol=args["rtol"], atol=args["atol"], method=args["method"])
     wall, cpu = since(start)
     out = {
+        "case": case,
         "method": args["method"],
         "rtol": args["rtol"],
         "atol": args["atol"],
@@ -205,7 +225,56 @@ def task_monolithic(args):
         "nfev": res.nfev,
         "peak_mb": peak_mb(),
     }
-    out.update(errors(res, ref))
+    out.update(errors(res, ref, case))
+    return out
+
+
+def task_adaptive(args):
+    """The master with the case's error-controlled steps (the default): CPU and wall of run() (instantiate .. last
+    step), of loading the system too, steps taken and rejected, errors vs the accurate reference."""
+    from vesselpf.master.simulation import Simulation
+    from vesselpf.runner import built_case, stepping_of
+
+    case = args.get("case", "sine")
+    ref, _ = accurate_reference(case)
+    load = clock()
+    sim = Simulation(built_case(case))
+    control = stepping_of(sim.spec, None, args.get("tolerance"), args.get("rtol"), args.get("max_step"))
+    start = clock()
+    res = sim.run(control, args.get("stop", sim.spec.stop_time), 0.5)
+    wall, cpu = since(start)
+    wall_all, cpu_all = since(load)
+    stop = res.time[-1]
+    out = {"case": case, "stop": stop, "wall_s": wall, "cpu_s": cpu, "wall_with_load_s": wall_all}
+    out.update(cpu_with_load_s=cpu_all, rtf_cpu=stop / cpu, rtf_wall=stop / wall, peak_mb=peak_mb())
+    out.update({k: v for k, v in res.step_log.summary().items()}, settings=control.__dict__)
+    out["us_per_step_cpu"] = cpu / out["steps"] * 1e6
+    out.update(errors(res, ref, case))
+    return out
+
+
+def task_libcosim_accuracy(args):
+    """The built-in sine in libcosim at a fixed step, with the controller's and observer's transfer_delay set to
+    ``delay`` (0: off): settled path errors after ``settle`` s, from the controller's outputs."""
+    import tempfile
+
+    from vesselpf import osp
+    from vesselpf.runner import built_case
+    from vesselpf.ssp.write import single_binding_ssp
+
+    step, stop, delay, who = args["step"], args["stop"], args.get("delay", 0.0), args.get("who", ["controller"])
+    tmp = Path(tempfile.mkdtemp(prefix="bench_osp_"))
+    overrides = {f"{c}.transfer_delay": delay for c in who} if delay else None
+    ssp = single_binding_ssp(built_case("sine"), tmp / "sine.ssp", overrides)
+    start = clock()
+    tr = osp.run_libcosim(ssp, step, stop, 0.5, ["controller.x_bp", "controller.y_bp"])
+    wall, cpu = since(start)
+    t = np.asarray(tr.time)
+    sel = t >= args.get("settle", 600.0)
+    x, y = (np.abs(np.asarray(tr.columns[k]))[sel] for k in ("controller.x_bp", "controller.y_bp"))
+    out = {"step": step, "stop": stop, "delay": delay, "who": who if delay else [], "wall_s": wall, "cpu_s": cpu}
+    out.update(settled_x_bp_m=float(x.max()), settled_y_bp_m=float(y.max()), settled_m=float(max(x.max(), y.max())))
+    out["us_per_step_cpu"] = cpu / round(stop / step) * 1e6
     return out
 
 

@@ -1,0 +1,170 @@
+"""``python -m benchmarks.targets``: the figures of issue 13 side by side, in one run, one measurement at a time.
+
+The cases with their default (error-controlled) steps against every monolithic solve of the same loop (scipy,
+methods and tolerances below), the CPU per macro step at the fixed step 0.02 s, and libcosim's settled errors with and
+without the controller's and observer's ``transfer_delay``. Each measurement in its own process
+(``benchmarks.worker``); raw results to ``benchmarks/results/targets.json``, the tables to ``targets.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+from .__main__ import RESULTS, machine, run_task
+
+#: monolithic solves compared with each case (method, rtol = atol)
+MONOLITHIC = {
+    "sine": (
+        ("BDF", 1e-4),
+        ("BDF", 3e-5),
+        ("BDF", 1e-5),
+        ("BDF", 3e-6),
+        ("Radau", 1e-3),
+        ("Radau", 3e-4),
+        ("Radau", 1e-4),
+        ("LSODA", 1e-6),
+        ("LSODA", 1e-7),
+        ("LSODA", 1e-8),
+        ("RK23", 1e-3),
+        ("RK45", 1e-3),
+        ("DOP853", 1e-3),
+    ),
+    "zigzag": (("BDF", 1e-4), ("BDF", 3e-5), ("BDF", 1e-5), ("Radau", 1e-3), ("Radau", 3e-4), ("LSODA", 1e-7)),
+}
+
+
+def jobs(quick: bool) -> list:
+    """(label, task, arguments) of every measurement; ``quick``: one solve per case, 100 s in libcosim."""
+    out = [(f"reference {c}", "reference", {"case": c}) for c in MONOLITHIC]
+    out += [(f"adaptive {c}", "adaptive", {"case": c}) for c in MONOLITHIC]
+    out += [
+        (f"monolithic {c} {m} {tol:g}", "monolithic", {"case": c, "method": m, "rtol": tol, "atol": tol})
+        for c, solves in MONOLITHIC.items()
+        for m, tol in (solves[:1] if quick else solves)
+    ]
+    out.append(("fixed 0.02", "cosim", {"step": 0.02, "stop": 100.0 if quick else 1200.0, "errors": not quick}))
+    stop = 100.0 if quick else 1200.0
+    for label, delay, who in (
+        ("off", 0.0, []),
+        ("controller", 0.02, ["controller"]),
+        ("controller+observer", 0.02, ["controller", "observer"]),
+    ):
+        out.append(
+            (
+                f"libcosim {label}",
+                "libcosim_accuracy",
+                {"step": 0.02, "stop": stop, "delay": delay, "who": who, "settle": 0.5 * stop},
+            )
+        )
+    return out
+
+
+def _cheapest(R: dict, case: str, error: float):
+    """The monolithic solve of ``case`` with the least CPU among those at least as accurate as ``error``."""
+    rows = [r for k, r in R.items() if k.startswith(f"monolithic {case} ") and r.get("pivot_position_m", 1e9) <= error]
+    return min(rows, key=lambda r: r["cpu_s"]) if rows else None
+
+
+def _solve_rows(R: dict, case: str) -> list:
+    L = [
+        f"#### {case}: the default run and every monolithic solve",
+        "",
+        "| run | CPU [s] | wall [s] | pivot position error [m] | note |",
+        "|---|---|---|---|---|",
+    ]
+    a = R.get(f"adaptive {case}", {})
+    if "cpu_s" in a:
+        L.append(
+            f"| co-simulation, error-controlled (default) | {a['cpu_s']:.2f} | {a['wall_s']:.2f} | "
+            f"{a['pivot_position_m']:.3g} | {a['steps']} steps ({a['rejected']} rejected), "
+            f"{a['rtf_cpu']:.0f}x real time (CPU); loading the system too: {a['cpu_with_load_s']:.2f} s CPU |"
+        )
+    for k, r in R.items():
+        if k.startswith(f"monolithic {case} ") and "cpu_s" in r:
+            L.append(
+                f"| {r['method']} rtol = atol = {r['rtol']:g} | {r['cpu_s']:.2f} | {r['wall_s']:.2f} | "
+                f"{r['pivot_position_m']:.3g} | {r['nfev']} RHS evaluations |"
+            )
+    return [*L, ""]
+
+
+def _target_rows(R: dict) -> list:
+    L = ["| target | measured (this run) | met? |", "|---|---|---|"]
+    for case in MONOLITHIC:
+        a = R.get(f"adaptive {case}", {})
+        if "cpu_s" not in a:
+            L.append(f"| {case} default run | failed: {a.get('failed', '')[:100]} | no |")
+            continue
+        err, best = a["pivot_position_m"], _cheapest(R, case, a["pivot_position_m"])
+        L.append(f"| {case}: within 0.1 m of the monolithic solution | {err:.3g} m | {'yes' if err <= 0.1 else 'no'} |")
+        if case == "sine":
+            L.append(
+                f"| sine: >= 300x real time (CPU) | {a['rtf_cpu']:.0f}x ({a['cpu_s']:.2f} s) | "
+                f"{'yes' if a['rtf_cpu'] >= 300 else 'no'} |"
+            )
+        if best is not None:
+            ok = a["cpu_s"] <= best["cpu_s"]
+            L.append(
+                f"| {case}: CPU <= cheapest monolithic solve at least as accurate | {a['cpu_s']:.2f} s vs "
+                f"{best['method']} {best['rtol']:g}: {best['cpu_s']:.2f} s ({best['pivot_position_m']:.3g} m); "
+                f"ratio {a['cpu_s'] / best['cpu_s']:.2f} | {'yes' if ok else 'no'} |"
+            )
+    f = R.get("fixed 0.02", {})
+    if "us_per_step_cpu" in f:
+        L.append(
+            f"| CPU per macro step, fixed step 0.02 s | {f['us_per_step_cpu']:.0f} µs | "
+            f"{'yes' if f['us_per_step_cpu'] <= 100 else 'no'} |"
+        )
+    for k, r in R.items():
+        if k.startswith("libcosim ") and "settled_m" in r:
+            met = "yes" if r["settled_m"] < 1e-3 else "no"
+            L.append(
+                f"| libcosim, h = 0.02 s, transfer_delay on {', '.join(r['who']) or 'no FMU'}: settled "
+                f"max(\\|x_b/p\\|, \\|y_b/p\\|) < 1 mm | {r['settled_m']:.3g} m | {met if r['who'] else '—'} |"
+            )
+    return [*L, ""]
+
+
+def tables(doc: dict) -> str:
+    m, R = doc["machine"], doc["results"]
+    head = (
+        f"Measured {m['date']} on {m['cpu']} ({m['cores']} cores, load average at start "
+        f"{', '.join(f'{v:.1f}' for v in m['load_avg_at_start'])}; at the end "
+        f"{', '.join(f'{v:.1f}' for v in doc['load_avg_at_end'])}), Python {m['python']}, one measurement at a time"
+        f"{' (QUICK: short runs)' if doc['quick'] else ''}."
+    )
+    L = [head, "", "#### Targets of issue 13", "", *_target_rows(R)]
+    for case in MONOLITHIC:
+        L += _solve_rows(R, case)
+    return "\n".join(L) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.targets")
+    ap.add_argument("--quick", action="store_true", help="short runs (a smoke test, not the documented numbers)")
+    a = ap.parse_args(argv)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    info = machine()
+    print(f"machine: {info}", flush=True)
+    results = {}
+    for label, task, args in jobs(a.quick):
+        t = time.time()
+        out = run_task(task, args)
+        results[label] = out
+        print(f"{label}: {time.time() - t:.0f} s {json.dumps(out)[:300]}", flush=True)
+    import os
+
+    doc = {"machine": info, "quick": a.quick, "results": results, "load_avg_at_end": os.getloadavg()}
+    name = "targets_quick" if a.quick else "targets"
+    (RESULTS / f"{name}.json").write_text(json.dumps(doc, indent=1) + "\n")
+    text = tables(doc)
+    (RESULTS / f"{name}.md").write_text(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
