@@ -43,7 +43,7 @@ class VesselPlant(VesselFmu):
             self.parameter(name, 0.0, unit, f"initial {what} of the CG")
         self.parameter(
             "max_substep",
-            0.05,
+            0.1,
             "s",
             "longest RK4 substep inside doStep (shorter where the command sensitivities make the loop stiff)",
         )

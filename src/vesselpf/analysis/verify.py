@@ -84,7 +84,7 @@ def zoh_loop(
     step: float,
     stop: float,
     output_interval: float | None = None,
-    plant_substep: float = 0.05,
+    plant_substep: float = 0.1,
     theta_substep: float = 0.5,
     predict_pose: bool = True,
     predict_observer: bool = True,

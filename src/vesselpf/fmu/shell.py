@@ -135,6 +135,7 @@ class VesselFmu(Fmi2Slave):
         self._inputs_at = 0.0  # the communication point at which an input was set last
         self._real_get: dict[int, Callable[[], float]] = {}  # value reference -> getter of a Real variable
         self._real_set: dict[int, tuple[str, bool]] = {}  # value reference -> (name, is an input)
+        self._real_out: dict[int, tuple[str, Callable[[], float]]] = {}  # output value reference -> (name, getter)
 
     # -- declaring variables ------------------------------------------------------------------------------------
     def _store(self, name: str, unit: str, nominal: float | None = None) -> None:
@@ -216,6 +217,7 @@ class VesselFmu(Fmi2Slave):
             ),
             None,
         )
+        self._real_out[self.vars[len(self.vars) - 1].value_reference] = (name, getter)
 
     def _register(self, var, is_input: bool | None) -> None:
         """Register ``var`` with pythonfmu and in the fast Real get/set tables (``is_input`` None: not settable)."""
@@ -227,7 +229,19 @@ class VesselFmu(Fmi2Slave):
 
     # -- fast fmi2GetReal / fmi2SetReal (pythonfmu calls these by name) ---------------------------------------------
     def get_real(self, vrs):
-        """Values of Real variables (pythonfmu's version tests each variable's type and converts on every call)."""
+        """Values of Real variables (pythonfmu's version tests each variable's type and converts on every call).
+        Outputs after initialization, all finite and computable: in one pass; else each through ``_get_output``."""
+        outs = self._real_out
+        if self._config_error is None and not self._in_init and all(vr in outs for vr in vrs):
+            try:
+                values = [float(outs[vr][1]()) for vr in vrs]
+            except Exception:
+                values = None
+            if values is not None and math.isfinite(sum(values)):
+                last = self._last_out
+                for vr, value in zip(vrs, values):
+                    last[outs[vr][0]] = value
+                return values
         get = self._real_get
         return [get[vr]() for vr in vrs]
 

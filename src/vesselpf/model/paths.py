@@ -77,6 +77,10 @@ class SinePath(Path):
             (2.0 / n) * sum(r * math.sin(j * 2 * math.pi * i / n) for i, r in enumerate(resid))
             for j in range(1, n // 2)
         )
+        # the series converge geometrically: s(x)'s to round-off within ~18 terms (the rest is DFT noise, ~1e-15 m),
+        # x(s)'s as far as the initial guess needs before the Newton step (to 3e-8 m: the step squares that error)
+        self._a = _leading(self._a, 1e-15)
+        self._b = _leading(self._b, 1e-9)
         self.x_end = float(x_end)
         self.length = self.arc_length(self.x_end)
         # constants of point(), each the same product as in the formulas it replaces (identical bits)
@@ -151,6 +155,13 @@ class SinePath(Path):
     def max_curvature(self) -> float:
         """max |kappa| = A k^2, reached where the sine peaks."""
         return self.amplitude * self.k * self.k
+
+
+def _leading(coeffs: Sequence[float], rel: float) -> tuple[float, ...]:
+    """The leading terms of a series, up to the last one above ``rel`` times the sum of their magnitudes."""
+    threshold = rel * sum(abs(c) for c in coeffs)
+    keep = max((i + 1 for i, c in enumerate(coeffs) if abs(c) > threshold), default=0)
+    return tuple(coeffs[:keep])
 
 
 class PolylinePath(Path):
