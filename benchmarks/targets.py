@@ -40,6 +40,7 @@ def jobs(quick: bool) -> list:
     """(label, task, arguments) of every measurement; ``quick``: one solve per case, 100 s in libcosim."""
     out = [(f"reference {c}", "reference", {"case": c}) for c in MONOLITHIC]
     out += [(f"adaptive {c}", "adaptive", {"case": c}) for c in MONOLITHIC]
+    out.append(("adaptive sine instrumented", "adaptive", {"case": "sine", "instrument": True}))
     out += [
         (f"monolithic {c} {m} {tol:g}", "monolithic", {"case": c, "method": m, "rtol": tol, "atol": tol})
         for c, solves in MONOLITHIC.items()
@@ -128,6 +129,30 @@ def _target_rows(R: dict) -> list:
     return [*L, ""]
 
 
+def _breakdown_rows(R: dict) -> list:
+    b = R.get("adaptive sine instrumented", {})
+    if "breakdown_s" not in b:
+        return []
+    tot, n = b["wall_s"], b["steps"]
+    L = [
+        "#### Where the default sine run's time goes (wall-clock timers around every FMI call; instrumented run)",
+        "",
+        f"{tot:.2f} s wall ({b['cpu_s']:.2f} s CPU) for {n} accepted macro steps.",
+        "",
+        "| part | s | % | calls | µs per macro step |",
+        "|---|---|---|---|---|",
+    ]
+    acc = 0.0
+    for k, v in b["breakdown_s"].items():
+        acc += v
+        L.append(f"| {k} | {v:.3f} | {100 * v / tot:.1f} | {b['calls'].get(k, 0)} | {1e6 * v / n:.1f} |")
+    L.append(
+        f"| the master's loop, error estimate, state saving, recording, timers (rest) | {tot - acc:.3f} | "
+        f"{100 * (tot - acc) / tot:.1f} | | {1e6 * (tot - acc) / n:.1f} |"
+    )
+    return [*L, ""]
+
+
 def tables(doc: dict) -> str:
     m, R = doc["machine"], doc["results"]
     head = (
@@ -139,6 +164,7 @@ def tables(doc: dict) -> str:
     L = [head, "", "#### Targets of issue 13", "", *_target_rows(R)]
     for case in MONOLITHIC:
         L += _solve_rows(R, case)
+    L += _breakdown_rows(R)
     return "\n".join(L) + "\n"
 
 

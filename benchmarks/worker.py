@@ -188,6 +188,15 @@ def instrument():
 
     C.ComponentInstance.real_setter = real_setter
     C.ComponentInstance.getter = lambda self, names: timed(f"record {self.name}", orig_rec(self, names))
+    orig_save = C.ComponentInstance.save_state
+
+    def save_state(self):
+        fn = self.__dict__.get("_timed_save")
+        if fn is None:
+            fn = self._timed_save = timed(f"fmi2GetFMUstate {self.name}", lambda: orig_save(self))
+        return fn()
+
+    C.ComponentInstance.save_state = save_state
     return timers
 
 
@@ -237,6 +246,7 @@ def task_adaptive(args):
 
     case = args.get("case", "sine")
     ref, _ = accurate_reference(case)
+    timers = instrument() if args.get("instrument") else None
     load = clock()
     sim = Simulation(built_case(case))
     control = stepping_of(sim.spec, None, args.get("tolerance"), args.get("rtol"), args.get("max_step"))
@@ -250,6 +260,8 @@ def task_adaptive(args):
     out.update({k: v for k, v in res.step_log.summary().items()}, settings=control.__dict__)
     out["us_per_step_cpu"] = cpu / out["steps"] * 1e6
     out.update(errors(res, ref, case))
+    if timers is not None:
+        out["breakdown_s"], out["calls"] = dict(sorted(timers.items())), dict(CALLS)
     return out
 
 
