@@ -6,10 +6,16 @@ theta is integrated by RK4 over each step with the inputs held (``Controller.the
 
 import inspect
 import math
-from dataclasses import fields
 
 from vesselpf.fmu.shell import VesselFmu, declare_hull, hull_from
-from vesselpf.model.control import PATH_OUTPUTS, Controller, ControllerGains, ControlOutput
+from vesselpf.model.control import (
+    BOOST_GAIN_NAMES,
+    PAPER_GAIN_NAMES,
+    PATH_OUTPUTS,
+    Controller,
+    ControllerGains,
+    ControlOutput,
+)
 from vesselpf.model.hull import SUPPLY_VESSEL
 from vesselpf.model.observer import CurrentEstimate
 from vesselpf.model.paths import PathPoint, SinePath, make_path
@@ -17,7 +23,7 @@ from vesselpf.model.plant import STATE
 
 MEAS = STATE
 EST = CurrentEstimate._fields
-GAINS = tuple(f.name for f in fields(ControllerGains))
+GAINS = PAPER_GAIN_NAMES + BOOST_GAIN_NAMES
 SINE = {"sine_amplitude": "amplitude", "sine_half_wavelength": "half_wavelength", "sine_x_end": "x_end"}
 
 _ALL = MEAS + EST
@@ -102,7 +108,7 @@ class GuidanceController(VesselFmu):
             self.input(name, 0.0, unit, "observer output: " + what)
         for name, unit, what in zip(
             GAINS,
-            ("m/s", "1/s", "1/s", "1/s2", "m/s", "m2"),
+            ("m/s", "1/s", "1/s", "1/s2", "m/s", "m2", "1/s", "1/s2", "rad/s", "rad"),
             (
                 "desired relative surge speed",
                 "surge gain, COG-eq:tauu",
@@ -110,9 +116,15 @@ class GuidanceController(VesselFmu):
                 "yaw-angle gain, COG-eq:tau_rgl",
                 "path-variable gain, COG-eq:teta",
                 "look-ahead constant, COG-eq:Delta",
+                "bounded yaw-rate gain boost near the origin (docs/saturation-design.md); 0: the paper's law",
+                "bounded yaw-angle gain boost near the origin (docs/saturation-design.md); 0: the paper's law",
+                "width w_r of the yaw-rate boost; 0: no layer",
+                "width w_psi of the heading layer of the boost; 0: no layer",
             ),
+            strict=True,
         ):
-            self.parameter(name, getattr(gains, name), unit, what)
+            value = getattr(gains, name)
+            self.parameter(name, 0.0 if math.isinf(value) else value, unit, what)
         declare_hull(self, SUPPLY_VESSEL)
         self.parameter("path", SinePath.code, "1", "path: 1 = sine, 2 = zig-zag", integer=True)
         sine = inspect.signature(SinePath).parameters
@@ -145,7 +157,7 @@ class GuidanceController(VesselFmu):
     def _build(self) -> Controller:
         options = {arg: self.value(name) for name, arg in SINE.items()}
         path = make_path(self.value("path"), **options)
-        return Controller(hull_from(self), path, ControllerGains(**{n: self.value(n) for n in GAINS}))
+        return Controller(hull_from(self), path, ControllerGains.from_parameters(**{n: self.value(n) for n in GAINS}))
 
     def configure(self):
         self.controller = self._build()

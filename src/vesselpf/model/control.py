@@ -39,13 +39,78 @@ class ControllerGains:
     k2: float = 100.0  # yaw-angle gain [1/s^2], COG-eq:tau_rgl
     k_delta: float = 1.0  # path-variable gain [m/s], COG-eq:teta
     mu: float = 1000.0  # look-ahead constant [m^2], COG-eq:Delta
+    # saturation-aware yaw feedback (docs/saturation-design.md); the defaults switch it off (the paper's law):
+    k1_boost: float = 0.0  # extra yaw-rate gain inside the heading layer [1/s]
+    k2_boost: float = 0.0  # extra yaw-angle gain inside the heading layer [1/s^2]
+    r_layer: float = math.inf  # width of the bounded yaw-rate boost [rad/s]
+    psi_layer: float = math.inf  # width of the heading layer [rad]
 
     def validate(self) -> ControllerGains:
-        for name in ("u_rd", "k_u", "k1", "k2", "k_delta", "mu"):
+        for name in PAPER_GAIN_NAMES:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ControlError(name, value, "must be finite and positive")
+        for name in ("k1_boost", "k2_boost"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ControlError(name, value, "must be finite and >= 0 (0: no boost)")
+        for name in LAYER_NAMES:
+            value = getattr(self, name)
+            if not value > 0:  # inf allowed: the boost is then linear (a plain gain increase)
+                raise ControlError(name, value, "must be positive (inf: no layer)")
         return self
+
+    @classmethod
+    def from_parameters(cls, **values: float) -> ControllerGains:
+        """Gains from FMU/SSV parameter values, where a layer width of 0 means "no layer" (an FMI start value
+        cannot be infinite); the boost's parameters may be absent (off)."""
+        for name in LAYER_NAMES:
+            if values.get(name) == 0:
+                values[name] = math.inf
+        return cls(**values)
+
+    @property
+    def boosted(self) -> bool:
+        """The yaw feedback has the bounded gain boost near the origin (else it is the paper's, bit for bit)."""
+        return self.k1_boost > 0 or self.k2_boost > 0
+
+
+#: the paper's gains (the controller FMU's parameters) and those of the saturation-aware option
+PAPER_GAIN_NAMES = ("u_rd", "k_u", "k1", "k2", "k_delta", "mu")
+BOOST_GAIN_NAMES = ("k1_boost", "k2_boost", "r_layer", "psi_layer")
+LAYER_NAMES = ("r_layer", "psi_layer")
+
+
+def _tanh_layer(x: float, width: float) -> float:
+    """width * tanh(x / width): slope 1 at 0, bounded by width (x itself for an infinite width)."""
+    return x if width == math.inf else width * math.tanh(x / width)
+
+
+def _sech2_layer(x: float, width: float) -> float:
+    """sech^2(x / width) in (0, 1], 1 at 0 (1 everywhere for an infinite width); no overflow for large x."""
+    if width == math.inf:
+        return 1.0
+    e = math.exp(-2.0 * abs(x) / width)
+    return 4.0 * e / (1.0 + e) ** 2
+
+
+def yaw_feedback(gains: ControllerGains, r_tilde: float, psi_tilde: float, C_r: float) -> float:
+    """Feedback part of ``COG-eq:tau_rgl``: k1 r~ + k2 C_r psi~, plus the bounded boost near the origin,
+
+    k1_boost phi(psi~) w_r tanh(r~ / w_r) + k2_boost C_r w_psi tanh(psi~ / w_psi),  phi = sech^2(psi~ / w_psi).
+
+    Near the origin the gains are k1 + k1_boost and k2 + k2_boost; for |psi~| >> w_psi they are k1 and k2 plus a
+    bounded term. V = r~^2/2 + k2 psi~^2/2 + k2_boost w_psi^2 ln cosh(psi~/w_psi) gives
+    V' = -r~ (k1 r~ + k1_boost phi w_r tanh(r~/w_r)) <= -k1 r~^2 on the nominal error dynamics, as the paper's
+    V of ``COG-eq:V1thm`` does (docs/saturation-design.md).
+    """
+    G = gains
+    fb = G.k1 * r_tilde + G.k2 * C_r * psi_tilde
+    if G.boosted:
+        fb += G.k1_boost * _sech2_layer(psi_tilde, G.psi_layer) * _tanh_layer(
+            r_tilde, G.r_layer
+        ) + G.k2_boost * C_r * _tanh_layer(psi_tilde, G.psi_layer)
+    return fb
 
 
 class ControlOutput(NamedTuple):
@@ -160,7 +225,10 @@ class Controller:
         psi_tilde = wrap_angle(psi - t.psi_d)
         r_tilde = r - t.r_d
         # COG-eq:tau_rgl: feedforward = known part of r_d', feedback on r~ and psi~
-        tau_r = -m.F_r(u, v, r) + t.r_d_dot - G.k1 * r_tilde - G.k2 * t.C_r * psi_tilde
+        if G.boosted:
+            tau_r = -m.F_r(u, v, r) + t.r_d_dot - yaw_feedback(G, r_tilde, psi_tilde, t.C_r)
+        else:  # the paper's law, evaluated exactly as before (bit for bit)
+            tau_r = -m.F_r(u, v, r) + t.r_d_dot - G.k1 * r_tilde - G.k2 * t.C_r * psi_tilde
         T_u, T_r = m.allocate(tau_u, tau_r)
         X, Y, N = generalized_force(self.hull, T_u, T_r)
         forces = (T_u, T_r, X, Y, N, tau_u, tau_r)
