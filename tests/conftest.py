@@ -1,4 +1,4 @@
-"""Shared fixtures: the four FMUs built once per session, and a small fmpy harness that captures the FMU's log."""
+"""Shared fixtures: the five FMUs built once per session, and a small fmpy harness that captures the FMU's log."""
 
 from __future__ import annotations
 
@@ -8,12 +8,12 @@ from pathlib import Path
 
 import pytest
 
-FMU_KEYS = ("plant", "observer", "controller", "current")
+FMU_KEYS = ("plant", "observer", "controller", "current", "actuators")
 
 
 @pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory) -> dict[str, Path]:
-    """Build the four FMUs once per test session: 'plant'/'observer'/'controller'/'current' -> .fmu path."""
+    """Build the FMUs once per test session: 'plant'/'observer'/'controller'/'current'/'actuators' -> .fmu path."""
     from vesselpf.fmu.build import build_fmus
 
     fmus = build_fmus(tmp_path_factory.mktemp("fmus"))

@@ -16,6 +16,7 @@ MODEL_IDS = {
     "observer": "CurrentObserver",
     "controller": "GuidanceController",
     "current": "OceanCurrent",
+    "actuators": "VesselActuators",
 }
 
 #: output -> inputs it depends on (docs/fmu-interfaces.md: plant none, current on theta, ...)
@@ -34,6 +35,11 @@ EXPECTED_DEPENDENCIES = {
         "ddVy_known": {"y"},
     },
     "current": {"V_x": {"theta"}, "V_y": {"theta"}, "switched": {"theta"}},
+    # per channel: a static channel feeds its command through (the default), a dynamic one outputs its state
+    "actuators": {
+        **{n: {"T_u_cmd"} for n in ("T_u", "thrust_saturated", "thrust_deficit")},
+        **{n: {"T_r_cmd"} for n in ("T_r", "T_r_rate", "rudder_saturated", "rudder_rate_limited", "rudder_deficit")},
+    },
 }
 
 
@@ -60,7 +66,7 @@ def test_validate_and_metadata(built_fmus, key):
     assert {u.variable.name for u in md.initialUnknowns} == {v.name for v in outputs}
 
 
-@pytest.mark.parametrize("key", ["plant", "observer", "current"])
+@pytest.mark.parametrize("key", ["plant", "observer", "current", "actuators"])
 def test_output_dependencies(built_fmus, key):
     md = read_model_description(str(built_fmus[key]))
     deps = {u.variable.name: {d.name for d in u.dependencies} for u in md.outputs}
@@ -84,10 +90,18 @@ def test_interface_names_match_the_spec(built_fmus):
             "input": "x y psi u_r v_r r Vx_hat Vy_hat dVx_hat dVy_hat ddVx_known ddVy_known",
             "output": "T_u T_r X Y N theta x_bp y_bp psi_d psi_tilde r_d r_tilde C_r g Delta tau_u tau_r "
             "x_path y_path gamma_path kappa_path",
-            "parameter": "u_rd k_u k1 k2 k_delta mu m11 m22 m23 m32 m33 d11 d22 d23 d32 d33 b11 b22 b32 "
+            "parameter": "u_rd k_u k1 k2 k_delta mu k1_boost k2_boost r_layer psi_layer "
+            "m11 m22 m23 m32 m33 d11 d22 d23 d32 d33 b11 b22 b32 "
             "path sine_amplitude sine_half_wavelength sine_x_end theta0 max_substep predict_pose",
         },
         "current": {"input": "theta", "output": "V_x V_y switched", "parameter": "Vx1 Vy1 Vx2 Vy2 switch_theta"},
+        "actuators": {
+            "input": "T_u_cmd T_r_cmd",
+            "output": "T_u T_r T_r_rate rudder_saturated rudder_rate_limited thrust_saturated rudder_deficit "
+            "thrust_deficit",
+            "parameter": "rudder_max rudder_rate rudder_time_constant thrust_min thrust_max thrust_time_constant "
+            "rudder0 thrust0",
+        },
     }
     for key, kinds in spec.items():
         md = read_model_description(str(built_fmus[key]))

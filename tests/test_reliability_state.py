@@ -1,4 +1,4 @@
-"""FMU state of all four FMUs (docs/reliability.md): save, step with changing inputs, restore (live, deserialized,
+"""FMU state of all five FMUs (docs/reliability.md): save, step with changing inputs, restore (live, deserialized,
 and into a fresh instance), step again with the same inputs: every output equal bit for bit, the current's switch
 latch included."""
 
@@ -37,6 +37,9 @@ def advance(fmu, key, k0: int, n: int):
 @pytest.mark.parametrize("key", FMU_KEYS)
 def test_save_step_restore_step(built_fmus, open_fmu, key):
     params = {"switch_theta": 10.0} if key == "current" else {}
+    if key == "actuators":  # both channels dynamic, so that the state matters
+        params = {"rudder_max": 0.05, "rudder_rate": 0.01, "thrust_min": -1.0, "thrust_max": 1.0}
+        params["thrust_time_constant"] = 0.5
     fmu = open_fmu(built_fmus[key])
     fmu.initialize(**params)
     advance(fmu, key, 0, N_BEFORE)

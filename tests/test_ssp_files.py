@@ -61,13 +61,20 @@ def test_structure_is_in_the_interoperable_subset_and_wired(case):
     assert root.get("version") == "1.0"
     assert len(root.findall(".//{*}System")) == 1
     assert not root.findall(".//{*}LinearTransformation")
-    assert set(spec.components) == {"plant", "observer", "controller", "current"}
+    actuated = systems.CASES[case].topology is systems.ACTUATED_LOOP
+    extra = {"actuators"} if actuated else set()
+    assert set(spec.components) == {"plant", "observer", "controller", "current"} | extra
     ends = [(c.end_element, c.end_connector) for c in spec.connections]
     inputs = [(n, c.name) for n, comp in spec.components.items() for c in comp.connectors if c.kind == "input"]
     assert sorted(ends) == sorted(inputs)  # every declared input connected exactly once
     wiring = {(c.start_element, c.start_connector, c.end_element, c.end_connector) for c in spec.connections}
     assert ("controller", "theta", "current", "theta") in wiring
-    assert ("current", "V_x", "plant", "V_x") in wiring and ("controller", "T_r", "plant", "T_r") in wiring
+    assert ("current", "V_x", "plant", "V_x") in wiring
+    if actuated:  # the commands go through the actuators; the hull gets their actual values
+        assert {("controller", "T_r", "actuators", "T_r_cmd"), ("controller", "T_u", "actuators", "T_u_cmd")} < wiring
+        assert {("actuators", "T_r", "plant", "T_r"), ("actuators", "T_u", "plant", "T_u")} < wiring
+    else:
+        assert ("controller", "T_r", "plant", "T_r") in wiring
     assert {v for s, v, e, _ in wiring if s == "observer" and e == "controller"} == {
         "Vx_hat",
         "Vy_hat",
@@ -89,6 +96,7 @@ def test_each_parameter_file_binds_to_the_components_that_have_its_parameters(ca
     assert bound["plant"] == {"vessel.ssv", "initial.ssv"}
     assert bound["controller"] == {"vessel.ssv", "gains.ssv", "path.ssv", "initial.ssv"}
     assert bound["observer"] == {"gains.ssv"} and bound["current"] == {"current.ssv"}
+    assert bound.get("actuators", {"actuators.ssv"}) == {"actuators.ssv"}
 
 
 def test_an_edited_ssv_file_is_the_case_for_every_reader(tmp_path):

@@ -13,7 +13,8 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
-from .model.control import ControllerGains
+from .model.actuators import LIMIT_PARAMETERS, NO_LIMITS, ActuatorLimits, limits_from_parameters
+from .model.control import BOOST_GAIN_NAMES, PAPER_GAIN_NAMES, ControllerGains
 from .model.current import NO_SWITCH, SwitchingCurrent
 from .model.hull import MATRIX_ENTRIES, Vessel, cg_to_point, point_to_cg
 from .model.observer import ObserverGains
@@ -72,7 +73,19 @@ class CaseStudy:
 
     @property
     def gains(self) -> ControllerGains:
-        return ControllerGains(**{f.name: float(self.value("controller", f.name)) for f in fields(ControllerGains)})
+        """The controller's gains; the saturation-aware boost's only where the case sets them (else off)."""
+        ctl = self.values.get("controller", {})
+        values = {n: float(self.value("controller", n)) for n in PAPER_GAIN_NAMES}
+        values.update({n: float(ctl[n]) for n in BOOST_GAIN_NAMES if n in ctl})
+        return ControllerGains.from_parameters(**values)
+
+    @property
+    def actuator_limits(self) -> ActuatorLimits:
+        """The limits of the ``actuators`` component (docs/actuators.md); none (ideal actuators) without one."""
+        act = self.values.get("actuators")
+        if act is None:
+            return NO_LIMITS
+        return limits_from_parameters(**{n: float(act[n]) for n in LIMIT_PARAMETERS if n in act})
 
     @property
     def observer(self) -> ObserverGains:
@@ -230,7 +243,7 @@ CASES: Mapping[str, CaseStudy] = _BuiltinCases()
 
 
 def __getattr__(name: str):
-    """``SINE``, ``ZIGZAG``: the built-in cases, read from ``ssp/``."""
-    if name in ("SINE", "ZIGZAG"):
-        return CASES[name.lower()]
+    """``SINE``, ``ZIGZAG``, ``SINE_LIMITED``, ``ZIGZAG_LIMITED``: the built-in cases, read from ``ssp/``."""
+    if name in ("SINE", "ZIGZAG", "SINE_LIMITED", "ZIGZAG_LIMITED"):
+        return CASES[name.lower().replace("_", "-")]
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

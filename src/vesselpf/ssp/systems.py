@@ -57,6 +57,15 @@ LOOP = Topology(
     + _same("current", "plant", ("V_x", "V_y")),
 )
 
+#: the closed loop with the steering gear and propulsion between controller and hull: the controller's commands
+#: T_u, T_r go to the actuators' T_u_cmd, T_r_cmd, and the actuators' actual T_u, T_r to the plant
+ACTUATED_LOOP = Topology(
+    LOOP.components[:3] + (("actuators", "actuators"),) + LOOP.components[3:],
+    tuple(w for w in LOOP.wires if w.start != "controller" or w.end != "plant")
+    + (Wire("controller", "T_u", "actuators", "T_u_cmd"), Wire("controller", "T_r", "actuators", "T_r_cmd"))
+    + _same("actuators", "plant", ("T_u", "T_r")),
+)
+
 CASES: dict[str, CaseSystem] = {
     c.name: c
     for c in (
@@ -71,6 +80,20 @@ CASES: dict[str, CaseSystem] = {
             LOOP,
             Experiment(stop=800.0, step=0.02, output_interval=0.5),
             "the paper's zig-zag path; the current switches at the corner (section COG-sec:case)",
+        ),
+        CaseSystem(
+            "sine-limited",
+            ACTUATED_LOOP,
+            Experiment(stop=1200.0, step=0.02, output_interval=0.5),
+            "the paper's sine case with the supply vessel's rudder and thrust limits and gains for them "
+            "(docs/actuators.md, docs/saturation-design.md)",
+        ),
+        CaseSystem(
+            "zigzag-limited",
+            ACTUATED_LOOP,
+            Experiment(stop=800.0, step=0.02, output_interval=0.5),
+            "the paper's zig-zag case with the supply vessel's rudder and thrust limits and gains for them "
+            "(docs/actuators.md, docs/saturation-design.md)",
         ),
     )
 }

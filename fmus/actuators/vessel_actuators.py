@@ -1,0 +1,99 @@
+"""VesselActuators FMU: steering gear and propulsion between the controller and the hull (``vesselpf.model.actuators``).
+
+Commands in (``T_u_cmd``, ``T_r_cmd``), the thrust and rudder angle the hull receives out. Each channel is static
+(output = sat(command), direct feedthrough) or dynamic (a rate limit or a lag: the output is the channel's state,
+advanced exactly over each step with the command held). With every limit off (the start values) the FMU is the
+identity, bit for bit.
+"""
+
+from vesselpf.fmu.shell import VesselFmu
+from vesselpf.model.actuators import LIMIT_PARAMETERS, ActuatorOutput, Actuators, limits_from_parameters
+
+COMMANDS = ("T_u_cmd", "T_r_cmd")
+_THRUST, _RUDDER = ("T_u_cmd",), ("T_r_cmd",)
+#: parameter -> (unit, description); 0 switches a limit off (an FMI start value cannot be infinite)
+PARAMETERS = {
+    "rudder_max": ("rad", "rudder angle limit delta_max: |T_r| <= rudder_max; 0: none"),
+    "rudder_rate": ("rad/s", "steering-gear rate limit R: |rudder rate| <= rudder_rate; 0: none"),
+    "rudder_time_constant": ("s", "first-order servo time constant of the rudder; 0: none"),
+    "thrust_min": ("N", "lowest thrust (astern); thrust_min = thrust_max = 0: no thrust limits"),
+    "thrust_max": ("N", "highest thrust (ahead); thrust_min = thrust_max = 0: no thrust limits"),
+    "thrust_time_constant": ("s", "first-order lag of the thrust; 0: none"),
+}
+INITIAL = {
+    "rudder0": ("rad", "initial rudder angle of a dynamic rudder channel (clipped into the limits)"),
+    "thrust0": ("N", "initial thrust of a thrust channel with a lag (clipped into the limits)"),
+}
+#: output (an ``ActuatorOutput`` field) -> (unit, description, inputs it depends on, discrete)
+OUTPUTS = {
+    "T_u": ("N", "actual surge thrust the hull receives", _THRUST, False),
+    "T_r": ("rad", "actual rudder angle the hull receives", _RUDDER, False),
+    "T_r_rate": (
+        "rad/s",
+        "rudder rate at this instant (right-hand derivative); 0 for a static channel",
+        _RUDDER,
+        False,
+    ),
+    "rudder_saturated": ("1", "1 while |T_r_cmd| > rudder_max, else 0", _RUDDER, True),
+    "rudder_rate_limited": ("1", "1 while the steering gear runs at its rate limit, else 0", _RUDDER, True),
+    "thrust_saturated": ("1", "1 while T_u_cmd is outside [thrust_min, thrust_max], else 0", _THRUST, True),
+    "rudder_deficit": ("rad", "T_r_cmd - T_r: the rudder angle asked for and not given", _RUDDER, False),
+    "thrust_deficit": ("N", "T_u_cmd - T_u: the thrust asked for and not given", _THRUST, False),
+}
+#: output -> its ``ActuatorOutput`` field (the rudder rate's name would clash with the parameter ``rudder_rate``)
+_FIELD = {name: "rudder_rate" if name == "T_r_rate" else name for name in OUTPUTS}
+_INDEX = {name: ActuatorOutput._fields.index(_FIELD[name]) for name in OUTPUTS}
+
+
+class VesselActuators(VesselFmu):
+    """Actuators: saturation, steering-gear rate limit and servo lag, thrust lag; the states are the dynamic
+    channels' actual values (rudder angle, thrust)."""
+
+    description = (
+        "Steering gear (rudder saturation, rate limit, first-order servo) and propulsion (thrust saturation, "
+        "first-order lag) between the guidance-controller and the hull; identity with every limit off; vesselpf"
+    )
+    internal_state = ("_state",)  # (rudder angle, thrust); the cached outputs are recomputed after a restore
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.input("T_u_cmd", 0.0, "N", "commanded surge thrust (the controller's T_u)")
+        self.input("T_r_cmd", 0.0, "rad", "commanded rudder angle (the controller's T_r)")
+        for name, (unit, what) in {**PARAMETERS, **INITIAL}.items():
+            self.parameter(name, 0.0, unit, what)
+        self.act = Actuators()
+        self._state = (self.act.rudder, self.act.thrust)
+        self._out = None  # cached outputs for the current inputs and state (None: to compute)
+        for name, (unit, what, deps, discrete) in OUTPUTS.items():
+            self.output(name, (lambda i=_INDEX[name]: self.outputs()[i]), unit, what, depends=deps, discrete=discrete)
+
+    def _law(self) -> Actuators:
+        limits = limits_from_parameters(**{n: self.value(n) for n in LIMIT_PARAMETERS})
+        return Actuators(limits, self.value("rudder0"), self.value("thrust0"))
+
+    def configure(self):
+        self.act = self._law()
+        self._state = (self.act.rudder, self.act.thrust)
+        self._out = None
+
+    def restored(self):
+        self._out = None
+        if self._config_error is None:
+            self.act = self._law()
+
+    def inputs_changed(self):
+        self._out = None
+
+    def outputs(self) -> ActuatorOutput:
+        """The outputs at the current commands and state (cached until a command or the state changes)."""
+        if self._out is None:
+            self.act.rudder, self.act.thrust = self._state
+            self._out = self.act.outputs(*self.values(COMMANDS))
+        return self._out
+
+    def step(self, t, dt):
+        self.act.rudder, self.act.thrust = self._state
+        self.act.advance(*self.values(COMMANDS), dt)
+        self._state = (self.act.rudder, self.act.thrust)
+        self._out = None
+        return None
