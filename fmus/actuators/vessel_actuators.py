@@ -40,9 +40,7 @@ OUTPUTS = {
     "rudder_deficit": ("rad", "T_r_cmd - T_r: the rudder angle asked for and not given", _RUDDER, False),
     "thrust_deficit": ("N", "T_u_cmd - T_u: the thrust asked for and not given", _THRUST, False),
 }
-#: output -> its ``ActuatorOutput`` field (the rudder rate's name would clash with the parameter ``rudder_rate``)
-_FIELD = {name: "rudder_rate" if name == "T_r_rate" else name for name in OUTPUTS}
-_INDEX = {name: ActuatorOutput._fields.index(_FIELD[name]) for name in OUTPUTS}
+_INDEX = {name: ActuatorOutput._fields.index(name) for name in OUTPUTS}
 
 
 class VesselActuators(VesselFmu):

@@ -44,6 +44,8 @@ class Conditions:
     mu_bound_consistent: float  # its square: mu > this makes X_max (2 kappa_max + 8/Delta) < Y_min [m^2]
     min_C_r: float | None = None  # Condition 1 from a run (C_r > 0 throughout)
     warnings: dict[str, str] = field(default_factory=dict)
+    #: gains against the actuator limits (``analysis.saturation.compatibility``); None for ideal actuators
+    actuators: dict[str, float] | None = None
 
     @property
     def assumption2(self) -> bool:
@@ -124,6 +126,14 @@ def evaluate_conditions(case: CaseStudy, results_csv: str | None = None, path: P
         )
     if min_C_r is not None and not min_C_r > 0:
         w["Condition 1"] = f"min C_r = {min_C_r:.6g} is not positive in {results_csv}"
+    actuators = None
+    limits = case.actuator_limits
+    if not limits.ideal:  # the theorem assumes exact actuators: test the gains against the limits
+        from .saturation import compatibility
+
+        comp = compatibility(case.hull, case.gains, limits, kappa_max, V_max, case.step)
+        actuators = comp.numbers
+        w.update(comp.warnings)
     return Conditions(
         case.name,
         V_max,
@@ -139,6 +149,7 @@ def evaluate_conditions(case: CaseStudy, results_csv: str | None = None, path: P
         consistent,
         min_C_r,
         w,
+        actuators,
     )
 
 
@@ -204,9 +215,32 @@ def format_conditions(c: Conditions) -> str:
         lines.append(f"  Condition 1   min C_r over the run = {c.min_C_r:.6g}  -> {ok(c.min_C_r > 0)}")
     else:
         lines.append("  Condition 1   C_r > 0: needs a run (--results CSV)")
+    if c.actuators is not None:
+        lines += _actuator_lines(c.actuators)
     for name, msg in c.warnings.items():
         lines.append(f"warning [{name}]: {msg}")
     return "\n".join(lines)
+
+
+def _actuator_lines(a: dict[str, float]) -> list[str]:
+    """The gains-against-limits items of docs/saturation-design.md ("The check")."""
+    deg = math.degrees
+    lines = [
+        f"  Actuators     far-field loop: crossover {a['far_crossover']:.4g} rad/s, phase margin "
+        f"{a['far_phase_margin']:.0f} deg; full-scale rudder swing = {a['far_rate_ratio']:.3g} x the rate limit, "
+        f"describing-function margin {a['far_df_phase_margin']:.0f} deg (>= 30)",
+        f"                LOS turn-in needs {deg(a['los_rudder']):.3g} deg, {deg(a['los_rudder_rate']):.3g} deg/s; "
+        f"steady turn on the tightest bend {deg(a['turn_rudder']):.3g} deg; thrust {a['thrust_needed']:.4g} N",
+    ]
+    if "near_crossover" in a:
+        lines.append(
+            f"                boost layer: crossover {a['near_crossover']:.4g} rad/s, swing "
+            f"{a['near_rate_ratio']:.3g} x the rate limit, describing-function margin "
+            f"{a['near_df_phase_margin']:.0f} deg (>= 30)"
+        )
+    if "sampling" in a:
+        lines.append(f"                sampling: (k1 + k1_boost) h = {a['sampling']:.3g} (< 1)")
+    return lines
 
 
 def check_command(args) -> int:

@@ -13,6 +13,11 @@ on the corner (the co-simulation then chatters between the two pieces from step 
 Filippov's solution, the convex combination of the two vector fields that keeps theta on the corner, until one of
 the two rates changes sign.
 
+With an ``actuators`` component in the case (``CaseStudy.actuator_limits``), the steering gear and propulsion of
+``vesselpf.model.actuators`` sit between controller and plant: their dynamic channels are states appended to
+:data:`STATE`, a pure rate limit adds the Filippov modes and events of :mod:`vesselpf.analysis.actuated`, and the
+samples carry the actuator FMU's outputs (``actuators.T_u``, ``actuators.T_r``, ...).
+
 ``plant="pivot"`` replaces the CG-frame plant by the pivot-point model ``COG-eq:dynsys`` (``PivotModel``, tau from
 the controller, kinematics of the pivot point): it must reproduce the CG solution after ``cg_to_point`` — an
 independent check of the change of reference point used by the controller.
@@ -37,8 +42,9 @@ from ..model.observer import estimate, initial_state, lyapunov_W
 from ..model.paths import Path, PolylinePath
 from ..model.plant import STATE as PLANT_STATE
 from ..model.plant import generalized_force, kinematics, plant_rhs
+from .actuated import FREE, ActuatorStates
 
-#: state vector layout of the monolithic ODE
+#: state vector layout of the monolithic ODE (with actuators: their dynamic channels follow)
 STATE = ("x", "y", "psi", "u_r", "v_r", "r", "x_hat", "y_hat", "Vx_hat", "Vy_hat", "theta")
 
 
@@ -111,6 +117,7 @@ class Mode(NamedTuple):
     piece: int
     switched: bool
     sliding: bool = False
+    rudder: str = FREE  # the rudder's mode with a pure rate limit (vesselpf.analysis.actuated)
 
 
 class ClosedLoop:
@@ -128,6 +135,12 @@ class ClosedLoop:
         self.corners = tuple(self.path.corners)
         self.eps = self.hull.pivot_offset()
         self.pivot = PivotModel(self.hull.moved(self.eps))
+        limits = case.actuator_limits
+        self.act = None if limits.ideal else ActuatorStates(limits, len(STATE))
+        if self.act is not None and plant != "cg":
+            raise ValueError("a case with actuator limits needs the CG plant (plant='cg')")
+        #: the state's layout: STATE and the actuators' dynamic channels
+        self.state_names = STATE + (self.act.names if self.act is not None else ())
 
     def current(self, switched: bool) -> tuple[float, float]:
         return tuple(self.current_law.velocity(switched))
@@ -135,10 +148,18 @@ class ClosedLoop:
     def initial_mode(self, theta: float) -> Mode:
         return Mode(self.path.segment(theta), self.current_law.switched(False, theta))
 
+    def start_mode(self, s) -> Mode:
+        """The mode at the initial state ``s``: :meth:`initial_mode` and the rudder's mode."""
+        mode = self.initial_mode(s[10])
+        if self.act is None:
+            return mode
+        return mode._replace(rudder=self.act.mode_at(self, s, mode.piece, mode.switched))
+
     def initial_state(self) -> np.ndarray:
         cg = self.case.initial_cg()
         plant = cg_to_point(cg, self.eps) if self.plant == "pivot" else cg
-        return np.array(list(plant) + list(initial_state(cg[0], cg[1])) + [self.case.theta0], dtype=float)
+        extra = self.act.initial() if self.act is not None else []
+        return np.array(list(plant) + list(initial_state(cg[0], cg[1])) + [self.case.theta0] + extra, dtype=float)
 
     def measurement(self, s) -> tuple[float, ...]:
         """CG motion (x, y, psi, u_r, v_r, r) that the observer and controller measure."""
@@ -156,9 +177,15 @@ class ClosedLoop:
         meas = self.measurement(s)
         return self.controllers[piece].theta_rate(s[10], meas, s[8], s[9])
 
-    def _rhs(self, s, piece: int, switched: bool):
+    def _rhs(self, s, piece: int, switched: bool, rudder: str = FREE):
         meas, est, out = self.outputs(s, Mode(piece, switched))
         cur = self.current(switched)
+        if self.act is not None:  # the hull gets the actuators' actual thrust and rudder angle
+            T_u, T_r = self.act.applied(s, out, rudder)
+            d_plant = plant_rhs(self.hull, meas, generalized_force(self.hull, T_u, T_r), cur)
+            theta_dot = self.controllers[piece].theta_rate(s[10], meas, est.Vx_hat, est.Vy_hat)
+            d = (*d_plant, est.dx_hat, est.dy_hat, est.dVx_hat, est.dVy_hat, theta_dot)
+            return d + tuple(self.act.derivatives(s, out, rudder))
         if self.plant == "cg":
             d_plant = plant_rhs(self.hull, meas, generalized_force(self.hull, out.T_u, out.T_r), cur)
         else:
@@ -172,11 +199,13 @@ class ClosedLoop:
         """The closed-loop vector field in ``mode``; sliding on a corner: Filippov's convex combination of the two
         pieces' fields that keeps theta on the corner (theta' = 0)."""
         if not mode.sliding:
-            return self._rhs(s, mode.piece, mode.switched)
-        lo, hi = self._rhs(s, mode.piece - 1, mode.switched), self._rhs(s, mode.piece, mode.switched)
+            return self._rhs(s, mode.piece, mode.switched, mode.rudder)
+        lo = self._rhs(s, mode.piece - 1, mode.switched, mode.rudder)
+        hi = self._rhs(s, mode.piece, mode.switched, mode.rudder)
         a, b = lo[10], hi[10]  # a > 0 > b while sliding
         w = b / (b - a)
-        return tuple(w * p + (1.0 - w) * q for p, q in zip(lo[:10], hi[:10])) + (0.0,)
+        mix = tuple(w * p + (1.0 - w) * q for p, q in zip(lo, hi))
+        return mix[:10] + (0.0,) + mix[11:]
 
     def events(self, mode: Mode) -> list[Callable]:
         """Terminal events of ``mode``, each with ``kind``, ``direction`` and ``level`` (None: not a theta level).
@@ -209,6 +238,8 @@ class ClosedLoop:
             evs.append(make("corner-", -1.0, level=self.corners[k - 1]))
         if not mode.switched and self.current_law.can_switch:
             evs.append(make("switch", 1.0, level=self.current_law.switch_theta))
+        if self.act is not None:  # the rudder reaching its target or the target outrunning the gear
+            evs += self.act.events(self, mode)
         return evs
 
     # -- sampled diagnostics ------------------------------------------------------------------------------------
@@ -237,6 +268,9 @@ class ClosedLoop:
             put("current.switched", 1.0 if mode.switched else 0.0)
             put("reference.sliding", 1.0 if mode.sliding else 0.0)
             put("observer.W", lyapunov_W(self.obs_gains, (s[6], s[7], s[8], s[9]), meas[0], meas[1], *cur))
+            if self.act is not None:
+                for name, value in self.act.outputs(self, s, out, mode)._asdict().items():
+                    put("actuators." + name, value)
         return {k: np.asarray(v, dtype=float) for k, v in cols.items()}
 
 
@@ -328,13 +362,20 @@ class _Piece:
         theta level reached there (the zig-zag's current switch coincides with its corner); theta is put exactly on
         the level. Entering a piece whose theta' points back across the corner starts Filippov sliding."""
         s = np.array(self.dense(fired_at), dtype=float)
-        before = mode
+        before, rudder_events = mode, set()
+        fired = {i for i in self.roots if self.roots[i] <= fired_at + 1e-12 * max(1.0, fired_at)}
+        # a theta level reached with the one that fired; not when only the rudder's events fired (theta may still
+        # sit on the corner it has just left)
+        levels = any(self.evs[i].level is not None for i in fired)
         for i, ev in enumerate(self.evs):
-            at_level = ev.level is not None and abs(s[10] - ev.level) <= 1e-9 * max(1.0, abs(ev.level))
-            if at_level or (i in self.roots and self.roots[i] <= fired_at + 1e-12 * max(1.0, fired_at)):
+            at_level = levels and ev.level is not None and abs(s[10] - ev.level) <= 1e-9 * max(1.0, abs(ev.level))
+            if at_level or i in fired:
                 if ev.level is not None:
                     s[10] = ev.level
-                mode = _apply_event(mode, ev.kind)
+                if ev.kind in ("reach", "leave"):
+                    rudder_events.add(ev.kind)
+                else:
+                    mode = _apply_event(mode, ev.kind)
                 events.append((float(fired_at), ev.kind, float(s[10])))
         if mode.piece != before.piece and not before.sliding:
             up = max(mode.piece, before.piece)
@@ -342,6 +383,8 @@ class _Piece:
             if a > 0 > b:  # theta' of the new piece back across the corner, of the old one forward: sliding
                 mode = Mode(up, mode.switched, True)
                 events.append((float(fired_at), "slide", float(s[10])))
+        if self.loop.act is not None:
+            mode = mode._replace(rudder=self.loop.act.restart(self.loop, s, before, mode, rudder_events))
         return s, mode
 
 
@@ -374,9 +417,11 @@ def solve_reference(
         raise ValueError(f"method = {method!r}: choose one of {', '.join(_METHODS)}")
     loop = ClosedLoop(case, plant)
     s = loop.initial_state() if initial is None else np.asarray(initial, dtype=float).copy()
-    if s.shape != (len(STATE),):
-        raise ValueError(f"initial state must have {len(STATE)} entries {STATE}, got shape {s.shape}")
-    mode = loop.initial_mode(s[10])
+    if s.shape != (len(loop.state_names),):
+        raise ValueError(
+            f"initial state must have {len(loop.state_names)} entries {loop.state_names}, got shape {s.shape}"
+        )
+    mode = loop.start_mode(s)
     samples = _Samples(stop, dt, s, mode)
     piece = _Piece(loop, _METHODS[method], dict(rtol=rtol, atol=atol, max_step=max_step), samples)
     t, events, nfev, message, ok = 0.0, [], 0, "", True
@@ -396,7 +441,7 @@ def solve_reference(
     try:
         columns = loop.sample(tt, yy, modes)
     except ControlError as exc:  # cannot happen on accepted states, but never lose the trajectory
-        columns = {"state." + n: yy[i] for i, n in enumerate(STATE)}
+        columns = {"state." + n: yy[i] for i, n in enumerate(loop.state_names)}
         ok, message = False, message or f"diagnostics failed: {exc}"
     complete = ok and tt[-1] >= stop - 1e-9 * stop
     result = ReferenceResult(tt, columns, complete, message, nfev, wall, events)

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..cases import CASES, CaseStudy
+from ..model.actuators import Actuators
 from ..model.control import ControlError, Controller
 from ..model.guidance import current_in_path_frame, wrap_angle
 from ..model.integrate import integrate
@@ -92,8 +93,10 @@ def zoh_loop(
     At each communication point t_n the outputs are exchanged (plant -> observer, controller; observer ->
     controller; controller -> plant; theta -> current, latched switch), then the plant and observer are advanced by
     RK4 substeps over [t_n, t_n + step] with their inputs held, and theta by ``Controller.advance_theta`` as the
-    controller FMU does (``predict_pose``: its parameter of the same name). On a ControlError the result so far is
-    returned with ``complete=False`` and the message names the time.
+    controller FMU does (``predict_pose``: its parameter of the same name). With actuator limits in the case the
+    plant gets the actuators' values (a dynamic channel: its state, advanced exactly over the step with the
+    command held, as the actuator FMU does). On a ControlError the result so far is returned with
+    ``complete=False`` and the message names the time.
     """
     dt = float(case.output_interval if output_interval is None else output_interval)
     if not (step > 0 and dt > 0 and stop > 0):
@@ -105,6 +108,7 @@ def zoh_loop(
     obs = initial_state(plant[0], plant[1])
     theta = float(case.theta0)
     switched = law.switched(False, theta)
+    act = Actuators(case.actuator_limits) if loop.act is not None else None
     n_steps = int(round(stop / step))
     every = max(1, int(round(dt / step)))
     times, states, modes = [], [], []
@@ -115,7 +119,7 @@ def zoh_loop(
         switched = law.switched(switched, theta)
         if n % every == 0:
             times.append(t)
-            states.append(list(plant) + list(obs) + [theta])
+            states.append(list(plant) + list(obs) + [theta] + (loop.act.state_of(act) if act is not None else []))
             modes.append(Mode(loop.path.segment(theta), switched))
         if n == n_steps:
             break
@@ -126,7 +130,9 @@ def zoh_loop(
         except ControlError as exc:
             ok, message = False, f"control law undefined at t = {t:.6g} s: {exc}"
             break
-        force = generalized_force(hull, out.T_u, out.T_r)
+        force = generalized_force(hull, *(act.actual(out.T_u, out.T_r) if act is not None else out[:2]))
+        if act is not None:
+            act.advance(out.T_u, out.T_r, step)
         meas = plant
         plant = integrate(lambda s, f=force, c=cur: plant_rhs(hull, s, f, c), plant, step, max_substep)
         obs = integrate(lambda s, m=meas: observer_rhs(k, s, *m[:5]), obs, step, max_substep)

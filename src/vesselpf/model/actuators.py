@@ -143,7 +143,7 @@ class ActuatorOutput(NamedTuple):
 
     T_u: float  # actual thrust [N]
     T_r: float  # actual rudder angle [rad]
-    rudder_rate: float  # actual rudder rate at this instant [rad/s] (right-hand derivative)
+    T_r_rate: float  # actual rudder rate at this instant [rad/s] (right-hand derivative)
     rudder_saturated: float  # 1 if |command| > delta_max, else 0
     rudder_rate_limited: float  # 1 if the steering gear runs at its rate limit at this instant, else 0
     thrust_saturated: float  # 1 if the thrust command is outside [T_min, T_max], else 0
