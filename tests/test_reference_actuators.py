@@ -2,7 +2,6 @@
 rate-limit modes switch, a servo lag and a thrust lag integrate, the sampled loop is the FMU co-simulation's scheme
 and converges to the reference at first order."""
 
-
 import numpy as np
 import pytest
 

@@ -36,9 +36,12 @@ R, DMAX = math.radians(3.0), math.radians(35.0)
 
 def test_limited_gains_are_the_design():
     """gains.ssv of each limited case holds design(...) for its actuators.ssv, from the paper's case's gains."""
-    assert ActuatorLimits(
-        rudder_max=math.radians(35.0), rudder_rate=math.radians(3.0), thrust_min=-0.5e6, thrust_max=1.0e6
-    ) == SUPPLY_VESSEL_LIMITS
+    assert (
+        ActuatorLimits(
+            rudder_max=math.radians(35.0), rudder_rate=math.radians(3.0), thrust_min=-0.5e6, thrust_max=1.0e6
+        )
+        == SUPPLY_VESSEL_LIMITS
+    )
     for base, case in ((SINE, LIMITED_CASES["sine-limited"]), (ZIGZAG, LIMITED_CASES["zigzag-limited"])):
         assert case.actuator_limits == SUPPLY_VESSEL_LIMITS
         assert design(case.hull, case.actuator_limits, base.gains).gains == case.gains
