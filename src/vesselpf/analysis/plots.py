@@ -1,4 +1,5 @@
-"""PNG figures of a run, like the paper's (section ``COG-sec:case``): path, errors, current estimate, velocities, C_r.
+"""PNG figures of a run, like the paper's (section ``COG-sec:case``): path, errors, current estimate, velocities, C_r,
+and, for a system with an ``actuators`` component, the rudder and thrust against their limits.
 
 Each figure is one function of (axes source, :class:`Figure`) registered in :data:`FIGURES` with the columns it
 needs; :func:`make_figures` draws those whose columns the run recorded.
@@ -151,6 +152,47 @@ def _c_r(ax, f: Figure) -> None:
     ax.set(xlabel="t [s]", ylabel=r"$C_r$", title=f"{f.title}$C_r$ (Condition 1: bounded away from zero)")
 
 
+def actuator_limits_of(result, case):
+    """The run's actuator limits: its case's, else from the actuators parameters the run applied (0: none)."""
+    from ..model.actuators import LIMIT_PARAMETERS, limits_from_parameters
+
+    if case is not None:
+        return case.actuator_limits
+    return limits_from_parameters(**{n: float(_param(result, f"actuators.{n}", 0.0)) for n in LIMIT_PARAMETERS})
+
+
+def _bounds(ax, lo: float, hi: float, scale: float, label: str) -> None:
+    """The finite ones of the limits ``lo``, ``hi`` as dashed lines (one legend entry)."""
+    for v in [v for v in (lo, hi) if math.isfinite(v)]:
+        ax.axhline(v * scale, color="r", ls="--", lw=1, label=label)
+        label = None
+
+
+def _actuators(axes, f: Figure) -> None:
+    """Path errors (log scale), rudder angle and rate against +-their limits, thrust against its range."""
+    a0, a1, a2, a3 = axes
+    t, L = f.t, actuator_limits_of(f.result, f.case)
+    a0.semilogy(t, np.abs(f["controller.x_bp"]), label=r"$|x_{b/p}|$")
+    a0.semilogy(t, np.abs(f["controller.y_bp"]), label=r"$|y_{b/p}|$")
+    a0.axhline(0.01, color="k", ls=":", lw=1, label="0.01 m")
+    a0.set(ylabel="path error [m]", title=f"{f.title}path errors and the actuators against their limits")
+    a0.legend(loc="upper right", ncol=3, fontsize=8)
+    deg = 180.0 / math.pi
+    a1.plot(t, f["actuators.T_r"] * deg, "C2", label="rudder angle (actuators.T_r)")
+    _bounds(a1, -L.rudder_max, L.rudder_max, deg, r"$\pm\delta_{max}$")
+    a1.set(ylabel="rudder [deg]")
+    a1.legend(loc="upper right", fontsize=8)
+    rate = np.diff(f["actuators.T_r"]) / np.diff(t) * deg
+    a2.plot(0.5 * (t[1:] + t[:-1]), rate, "C3", lw=0.8, label="rudder rate (recorded angles' differences)")
+    _bounds(a2, -L.rudder_rate, L.rudder_rate, deg, r"$\pm R$")
+    a2.set(ylabel="rudder rate [deg/s]")
+    a2.legend(loc="upper right", fontsize=8)
+    a3.plot(t, f["actuators.T_u"] / 1e6, "C0", label="thrust (actuators.T_u)")
+    _bounds(a3, L.thrust_min, L.thrust_max, 1e-6, r"$[T_{min}, T_{max}]$")
+    a3.set(ylabel="thrust [MN]", xlabel="t [s]")
+    a3.legend(loc="right", fontsize=8)
+
+
 #: (file, columns it needs, figure size, rows of axes, drawing function)
 FIGURES: list[tuple[str, tuple[str, ...], tuple[float, float], int, Callable]] = [
     ("path.png", ("plant.x", "plant.y", "plant.psi"), (12, 5), 1, _path),
@@ -159,6 +201,13 @@ FIGURES: list[tuple[str, tuple[str, ...], tuple[float, float], int, Callable]] =
     ("sway_yaw.png", ("plant.v_r", "plant.r"), (9, 5.5), 2, _sway_yaw),
     ("surge.png", ("plant.u_r",), (9, 3.8), 1, _surge),
     ("C_r.png", ("controller.C_r",), (9, 3.8), 1, _c_r),
+    (
+        "actuators.png",
+        ("controller.x_bp", "controller.y_bp", "actuators.T_r", "actuators.T_u"),
+        (9, 9),
+        4,
+        _actuators,
+    ),
 ]
 
 
