@@ -41,11 +41,16 @@ ALIASES = {
     "kx2": "observer.kx2",
     "ky2": "observer.ky2",
     "step": "macro step of the master [s]",
+    "boost": "the case's saturation-aware yaw boost, scaled: controller.k1_boost, k2_boost = boost x the case's "
+    "(0: off, the paper's law)",
+    "rudder_max_deg": "actuators.rudder_max [deg]",
+    "rudder_rate_deg": "actuators.rudder_rate [deg/s]",
 }
 _CONTROLLER = ("u_rd", "k_u", "k1", "k2", "k_delta", "mu", "theta0")
 _OBSERVER = ("kx1", "ky1", "kx2", "ky2")
 _POSE = ("x0", "y0", "psi0", "psi0_deg")
 _CURRENT = ("current_speed", "current_direction_deg")
+_ACTUATORS = {"rudder_max_deg": "actuators.rudder_max", "rudder_rate_deg": "actuators.rudder_rate"}
 _STUDY_KEYS = {
     "name",
     "system",
@@ -58,7 +63,7 @@ _STUDY_KEYS = {
     "isolation",
     "figure",
 }
-FIGURES = ("initial_position", "current", "none")
+FIGURES = ("initial_position", "current", "gains", "none")
 
 
 class ConfigError(ValueError):
@@ -169,6 +174,10 @@ def resolve(values: dict[str, float], case: CaseStudy | None, source: str = "<st
             params[f"controller.{name}"] = float(v)
         elif name in _OBSERVER:
             params[f"observer.{name}"] = float(v)
+        elif name in _ACTUATORS:
+            params[_ACTUATORS[name]] = math.radians(float(v))
+        elif name == "boost":
+            params.update(_boost(float(v), case, source))
         elif name not in _POSE and name not in _CURRENT:
             raise ConfigError(
                 f"{source}: unknown study parameter {name!r}; use '<component>.<variable>' or one "
@@ -204,6 +213,13 @@ def resolve(values: dict[str, float], case: CaseStudy | None, source: str = "<st
         vx, vy = (0.0 if abs(vx) < 1e-15 else vx), (0.0 if abs(vy) < 1e-15 else vy)
         params.update({"current.Vx1": vx, "current.Vy1": vy, "current.Vx2": vx, "current.Vy2": vy})
     return params
+
+
+def _boost(scale: float, case: CaseStudy | None, source: str) -> dict[str, float]:
+    """controller.k1_boost, k2_boost: ``scale`` times the case's (docs/saturation-design.md)."""
+    if case is None or not case.gains.boosted:
+        raise ConfigError(f"{source}: 'boost' scales the yaw boost of a built-in case that has one (sine-limited)")
+    return {f"controller.{n}": scale * getattr(case.gains, n) for n in ("k1_boost", "k2_boost")}
 
 
 def _values(source: str, key: str, spec) -> list[float]:

@@ -1,4 +1,5 @@
-"""Figures of the built-in studies, drawn from the table: settle time over initial position, and over current."""
+"""Figures of the built-in studies, drawn from the table: settle time over initial position, over current, and over
+the yaw gains (k1, k2) per rudder rate and boost (the limited case's converging region)."""
 
 from __future__ import annotations
 
@@ -34,6 +35,8 @@ def make_figure(cfg, rows: list[dict[str, str]], dest: Path) -> Path:
         return _initial_position(cfg, rows, Path(dest))
     if cfg.figure == "current":
         return _current(cfg, rows, Path(dest))
+    if cfg.figure == "gains":
+        return _gains(cfg, rows, Path(dest))
     raise ValueError(f"{cfg.source}: no figure {cfg.figure!r}")
 
 
@@ -211,3 +214,82 @@ def _param(row: dict[str, str], name: str) -> float:
         return float(json.loads(row.get("parameters") or "{}").get(name, math.nan))
     except (ValueError, TypeError):
         return math.nan
+
+
+#: gains marked on the (k1, k2) panels: label -> (k1, k2, marker)
+MARKED_GAINS = {
+    "paper (40, 100)": (40.0, 100.0, "*"),
+    "design (far field)": (0.08329170372971069, 0.009362514834170556, "D"),
+}
+
+
+def _axis(rows, names):
+    """(name, sorted values) of the first study parameter of ``names`` the rows have, else (None, [nan])."""
+    for n in names:
+        if any(r.get(n, "") != "" for r in rows):
+            return n, sorted({_f(r, n) for r in rows})
+    return None, [math.nan]
+
+
+def _at(row, name, value) -> bool:
+    return name is None or _f(row, name) == value
+
+
+def _gains_panel(ax, sub, norm):
+    """One panel: the runs at their (k1, k2), the final |p_b/p| [m] beside those that did not settle."""
+    k1, k2 = [_f(r, "k1") for r in sub], [_f(r, "k2") for r in sub]
+    sc = _marks(ax, k1, k2, [_f(r, "settle_time") for r in sub], [r["status"] for r in sub], norm, size=150)
+    for r, x, y in zip(sub, k1, k2):
+        if r["status"] == "not_settled":
+            e = math.hypot(_f(r, "final_abs_x_bp"), _f(r, "final_abs_y_bp"))
+            ax.annotate(f"{e:.2g}", (x, y), textcoords="offset points", xytext=(0, -15), ha="center", fontsize=6)
+    for label, (a, b, m) in MARKED_GAINS.items():
+        ax.scatter([a], [b], s=420, marker=m, facecolors="none", edgecolors="C3", linewidths=1.6, label=label)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.grid(alpha=0.3, which="both")
+    ax.set_xlabel("k1 [1/s]")
+    ax.set_ylabel("k2 [1/s²]")
+    return sc
+
+
+def _legend_of(fig, axes) -> None:
+    handles, labels = [], []
+    for a in axes.flat:  # a marker kind may appear in one panel only
+        for hd, lb in zip(*a.get_legend_handles_labels()):
+            if lb not in labels:
+                handles.append(hd)
+                labels.append(lb)
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8)
+
+
+def _gains(cfg, rows, dest: Path) -> Path:
+    """Panels over the rudder rate (or delta_max) and the boost: each run at its (k1, k2), coloured by the time to
+    settle within the study's tolerance; open circles: completed without settling; red crosses: failed."""
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import Normalize
+
+    col_name, cols = _axis(rows, ["rudder_rate_deg", "rudder_max_deg"])
+    row_name, row_vals = _axis(rows, ["boost"])
+    st = [_f(r, "settle_time") for r in rows if math.isfinite(_f(r, "settle_time"))]
+    norm = Normalize(vmin=min(st) if st else 0, vmax=max(st) if st else 1)
+    size = (5.0 * len(cols), 4.6 * len(row_vals))
+    fig, axes = plt.subplots(len(row_vals), len(cols), figsize=size, squeeze=False, sharex=True, sharey=True)
+    what = {"rudder_rate_deg": "rudder rate {:g}°/s", "rudder_max_deg": "rudder ±{:g}°", None: ""}
+    sc = None
+    for i, b in enumerate(row_vals):
+        for j, c in enumerate(cols):
+            sub = [r for r in rows if _at(r, col_name, c) and _at(r, row_name, b)]
+            sc = _gains_panel(axes[i][j], sub, norm)
+            boost = "" if row_name is None else ("boost off" if b == 0 else f"boost x{b:g}")
+            title = ", ".join(x for x in (what[col_name].format(c), boost) if x)
+            axes[i][j].set_title(f"{title}: {sum(r['status'] == 'settled' for r in sub)}/{len(sub)} settled")
+    _legend_of(fig, axes)
+    fig.colorbar(sc, ax=axes, label=f"time to settle within {cfg.settle_tolerance:g} m of the path [s]", shrink=0.8)
+    fig.suptitle(
+        f"{cfg.name}: {cfg.system}, step {cfg.step:g} s, stop {cfg.stop:g} s — {len(rows)} runs "
+        f"(settled: |p_b/p| <= {cfg.settle_tolerance:g} m from then to the end)"
+    )
+    fig.savefig(dest, dpi=110)
+    plt.close(fig)
+    return dest
