@@ -189,3 +189,44 @@ def test_initial_position_figure_is_drawn_from_a_table(tmp_path):
     ]
     dest = make_figure(cfg, rows, tmp_path / "gc.png")
     assert dest.stat().st_size > 10_000
+
+
+def test_limited_gains_study_resolves_the_boost_and_the_rudder_rate():
+    cfg = load_config("limited-gains")
+    runs = cfg.runs()
+    assert len(runs) == 5 * 6 * 3 * 2
+    from vesselpf.cases import SINE_LIMITED
+
+    off = next(r for r in runs if r.values["boost"] == 0.0 and r.values["rudder_rate_deg"] == 2.3)
+    on = next(r for r in runs if r.values["boost"] == 1.0)
+    assert off.parameters["controller.k1_boost"] == 0.0 == off.parameters["controller.k2_boost"]
+    assert on.parameters["controller.k2_boost"] == SINE_LIMITED.gains.k2_boost
+    assert off.parameters["actuators.rudder_rate"] == math.radians(2.3)
+    # the paper's gains and the design's far-field gains are runs of the grid
+    pairs = {(r.values["k1"], r.values["k2"]) for r in runs}
+    assert (40.0, 100.0) in pairs and (SINE_LIMITED.gains.k1, SINE_LIMITED.gains.k2) in pairs
+    with pytest.raises(ConfigError, match="'boost' scales the yaw boost"):
+        parse_config(_doc(boost=[1.0]), "study.toml")
+
+
+def test_gains_figure_is_drawn_from_a_table(tmp_path):
+    from vesselpf.sweep.figures import make_figure
+
+    cfg = load_config("limited-gains")
+    rows = [
+        {
+            "k1": str(k1),
+            "k2": str(k2),
+            "rudder_rate_deg": str(rate),
+            "boost": str(b),
+            "status": s,
+            "settle_time": t,
+            "final_abs_x_bp": "0.5",
+            "final_abs_y_bp": "2.0",
+        }
+        for k1, k2, s, t in [(0.1, 0.01, "settled", "200.0"), (40.0, 100.0, "not_settled", ""), (1, 0.3, "failed", "")]
+        for rate in (2.3, 3.0)
+        for b in (0.0, 1.0)
+    ]
+    dest = make_figure(cfg, rows, tmp_path / "g.png")
+    assert dest.stat().st_size > 10_000
