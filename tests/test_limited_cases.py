@@ -122,3 +122,23 @@ def test_zigzag_limited_full_run(limited):
     assert s.corner < s.settled < case.stop_time - 100.0  # ... after which the errors re-converge
     after = r.time >= s.settled
     assert max(np.abs(r["controller.x_bp"][after]).max(), np.abs(r["controller.y_bp"][after]).max()) < TOL
+
+
+def test_the_sampled_loop_is_the_co_simulation_of_a_limited_case():
+    """verify.zoh_loop with the actuator law gives the FMU run of sine-limited bit for bit (60 s)."""
+    from vesselpf.analysis.verify import zoh_loop
+
+    case = CASES["sine-limited"]
+    fmu, loop = simulate("sine-limited", stop=60.0), zoh_loop(case, case.step, 60.0)
+    for name in (
+        "plant.x",
+        "plant.y",
+        "plant.psi",
+        "controller.theta",
+        "actuators.T_u",
+        "actuators.T_r",
+        "actuators.T_r_rate",
+        "actuators.rudder_rate_limited",
+        "controller.y_bp",
+    ):
+        assert fmu[name].tobytes() == loop[name].tobytes(), name

@@ -40,8 +40,11 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--fmus-only", action="store_true", help="build the .fmu files only")
     b.set_defaults(func=_build)
 
-    r = sub.add_parser("run", help="run a case study (sine, zigzag) or an .ssp/.ssd file with the fmpy master")
-    r.add_argument("system", help="sine | zigzag | path/to/system.ssp | path/to/SystemStructure.ssd")
+    r = sub.add_parser("run", help="run a case study (sine, zigzag, ...-limited) or an .ssp/.ssd with the fmpy master")
+    r.add_argument(
+        "system",
+        help="sine | zigzag | sine-limited | zigzag-limited | path/to/system.ssp | path/to/SystemStructure.ssd",
+    )
     r.add_argument("--step", type=float, default=None, help="macro step [s] (default: the case's)")
     r.add_argument("--stop", type=float, default=None, help="stop time [s] (default: the case's)")
     r.add_argument("--output-interval", type=float, default=None, help="recording interval [s]")
@@ -57,13 +60,16 @@ def parser() -> argparse.ArgumentParser:
     r.set_defaults(func=_run)
 
     c = sub.add_parser("check", help="print the paper's conditions computed from a case's parameters")
-    c.add_argument("case", help="a built-in case (sine, zigzag) or a system: .ssp, folder or SystemStructure.ssd")
+    c.add_argument(
+        "case",
+        help="a built-in case (sine, zigzag, sine-limited, ...) or a system: .ssp, folder or SystemStructure.ssd",
+    )
     c.add_argument("--results", default=None, help="results CSV of a run, for min C_r (Condition 1)")
     c.add_argument("--hull", default=None, help=".ssv with the hull matrices m11 ... b32 at the CG (your own hull)")
     c.set_defaults(func=_check)
 
     v = sub.add_parser("verify", help="compare the co-simulation with a monolithic solve_ivp of the same loop")
-    v.add_argument("case", help="sine | zigzag")
+    v.add_argument("case", help="sine | zigzag | sine-limited | zigzag-limited")
     v.add_argument("--step", type=float, default=None, help="macro step [s] (default: the case's)")
     v.add_argument("--stop", type=float, default=None, help="stop time [s]")
     v.add_argument("--convergence", action="store_true", help="also run the macro-step convergence study")

@@ -530,6 +530,15 @@ def global_grid(
 
 
 # -- command line ----------------------------------------------------------------------------------------------------
+def _print_actuator_differences(cos, ref) -> None:
+    """max |co-simulation - reference| of the actuators' thrust and rudder angle, for a system with actuators."""
+    acts = [n for n in ("actuators.T_u", "actuators.T_r") if n in cos.columns and n in ref.columns]
+    if acts:
+        for name, value in compare(cos, ref, acts).items():
+            if name != "position":
+                print(f"  {name:<20} {value:.3e} {'N' if name.endswith('T_u') else 'rad'}")
+
+
 def verify_command(args) -> int:
     """``vesselpf verify sine|zigzag [--step] [--stop] [--convergence]``.
 
@@ -573,6 +582,7 @@ def verify_command(args) -> int:
     print(f"  position (distance)  {errs['position']:.3e} m")
     for name, (label, unit) in COMPARED.items():
         print(f"  {label:<20} {errs[name]:.3e} {unit}")
+    _print_actuator_differences(cos, ref)
     after = 0.75 * stop
     print(
         f"settled max(|x_b/p|, |y_b/p|) for t >= {after:g} s: co-simulation {settled_errors(cos, after):.3e} m, "
