@@ -235,19 +235,25 @@ def _at(row, name, value) -> bool:
     return name is None or _f(row, name) == value
 
 
-def _gains_panel(ax, sub, norm):
-    """One panel: the runs at their (k1, k2), the final |p_b/p| [m] beside those that did not settle."""
-    k1, k2 = [_f(r, "k1") for r in sub], [_f(r, "k2") for r in sub]
-    sc = _marks(ax, k1, k2, [_f(r, "settle_time") for r in sub], [r["status"] for r in sub], norm, size=150)
-    for r, x, y in zip(sub, k1, k2):
+def _gains_panel(ax, sub, norm, k1s, k2s):
+    """One panel: the runs on the (k1, k2) grid (equally spaced, labelled with the values), the final |p_b/p| [m]
+    under those that did not settle, the paper's and the design's gains circled."""
+    ix = lambda v, grid: grid.index(v) if v in grid else math.nan
+    x, y = [ix(_f(r, "k1"), k1s) for r in sub], [ix(_f(r, "k2"), k2s) for r in sub]
+    sc = _marks(ax, x, y, [_f(r, "settle_time") for r in sub], [r["status"] for r in sub], norm, size=260)
+    for r, a, b in zip(sub, x, y):
         if r["status"] == "not_settled":
             e = math.hypot(_f(r, "final_abs_x_bp"), _f(r, "final_abs_y_bp"))
-            ax.annotate(f"{e:.2g}", (x, y), textcoords="offset points", xytext=(0, -15), ha="center", fontsize=6)
-    for label, (a, b, m) in MARKED_GAINS.items():
-        ax.scatter([a], [b], s=420, marker=m, facecolors="none", edgecolors="C3", linewidths=1.6, label=label)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.grid(alpha=0.3, which="both")
+            ax.annotate(f"{e:.0f}" if e >= 99.5 else f"{e:.2g}", (a, b), ha="center", va="center", fontsize=6)
+    for label, (k1, k2, m) in MARKED_GAINS.items():
+        a, b = ix(k1, k1s), ix(k2, k2s)
+        if math.isfinite(a) and math.isfinite(b):
+            ax.scatter([a], [b], s=900, marker=m, facecolors="none", edgecolors="C3", linewidths=1.6, label=label)
+    ax.set_xticks(range(len(k1s)), [f"{v:.3g}" for v in k1s])
+    ax.set_yticks(range(len(k2s)), [f"{v:.3g}" for v in k2s])
+    ax.set_xlim(-0.6, len(k1s) - 0.4)
+    ax.set_ylim(-0.6, len(k2s) - 0.4)
+    ax.grid(alpha=0.3)
     ax.set_xlabel("k1 [1/s]")
     ax.set_ylabel("k2 [1/s²]")
     return sc
@@ -273,22 +279,24 @@ def _gains(cfg, rows, dest: Path) -> Path:
     row_name, row_vals = _axis(rows, ["boost"])
     st = [_f(r, "settle_time") for r in rows if math.isfinite(_f(r, "settle_time"))]
     norm = Normalize(vmin=min(st) if st else 0, vmax=max(st) if st else 1)
-    size = (5.0 * len(cols), 4.6 * len(row_vals))
+    k1s, k2s = sorted({_f(r, "k1") for r in rows}), sorted({_f(r, "k2") for r in rows})
+    size = (1.0 + 0.9 * len(k1s) * len(cols), 0.6 + 0.75 * len(k2s) * len(row_vals))
     fig, axes = plt.subplots(len(row_vals), len(cols), figsize=size, squeeze=False, sharex=True, sharey=True)
     what = {"rudder_rate_deg": "rudder rate {:g}°/s", "rudder_max_deg": "rudder ±{:g}°", None: ""}
     sc = None
     for i, b in enumerate(row_vals):
         for j, c in enumerate(cols):
             sub = [r for r in rows if _at(r, col_name, c) and _at(r, row_name, b)]
-            sc = _gains_panel(axes[i][j], sub, norm)
-            boost = "" if row_name is None else ("boost off" if b == 0 else f"boost x{b:g}")
+            sc = _gains_panel(axes[i][j], sub, norm, k1s, k2s)
+            boost = "" if row_name is None else ("boost off" if b == 0 else "boost on" if b == 1 else f"boost x{b:g}")
             title = ", ".join(x for x in (what[col_name].format(c), boost) if x)
-            axes[i][j].set_title(f"{title}: {sum(r['status'] == 'settled' for r in sub)}/{len(sub)} settled")
+            n_ok = sum(r["status"] == "settled" for r in sub)
+            axes[i][j].set_title(f"{title}: {n_ok}/{len(sub)} settled", fontsize=9)
     _legend_of(fig, axes)
     fig.colorbar(sc, ax=axes, label=f"time to settle within {cfg.settle_tolerance:g} m of the path [s]", shrink=0.8)
     fig.suptitle(
         f"{cfg.name}: {cfg.system}, step {cfg.step:g} s, stop {cfg.stop:g} s — {len(rows)} runs "
-        f"(settled: |p_b/p| <= {cfg.settle_tolerance:g} m from then to the end)"
+        f"(settled: |p_b/p| <= {cfg.settle_tolerance:g} m from then to the end; in a circle: |p_b/p| at the end [m])"
     )
     fig.savefig(dest, dpi=110)
     plt.close(fig)
