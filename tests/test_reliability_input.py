@@ -289,8 +289,10 @@ def test_case_study_hull_with_a_wrong_unit(tmp_path, built_fmus):
     shutil.copytree(root / "ssp" / "sine", f)
     text = (f / "SystemStructure.ssd").read_text()
     (f / "resources").mkdir()
-    for path in built_fmus.values():
+    for key, path in built_fmus.items():
         name = Path(path).name
+        if key == "actuators":  # not in the paper's sine (the limited cases have it)
+            continue
         assert f"resources/{name}" in text, name
         shutil.copy(path, f / "resources" / name)
     Simulation(f).close()
