@@ -108,7 +108,7 @@ def test_feedback_loop_with_ssv_and_inline_parameters(tmp_path, fmus, archive):
     np.testing.assert_allclose(res.time, [0.0, 0.5, 1.0])
     np.testing.assert_allclose(res.columns["int.x"], 0.9 ** np.array([0, 5, 10]), rtol=1e-12)
     np.testing.assert_allclose(res.columns["k.y"], -res.columns["int.x"], rtol=1e-12)
-    assert res.parameters["int.x0"] == {"value": "1.0", "origin": "init.ssv"}
+    assert res.parameters["int.x0"] == {"value": "1.0", "unit": "", "origin": "init.ssv"}
     assert res.parameters["k.k"]["value"] == "-1.0"
 
 
@@ -231,7 +231,12 @@ def test_run_command_keeps_partial_csv_and_manifest_on_failure(tmp_path, fmus):
     m = json.loads((out / "manifest.json").read_text())
     assert m["complete"] is False and "fmi2DoStep" in m["error"] and "'bad'" in m["error"]
     assert m["rows"] == 4 and m["last_time"] == pytest.approx(0.3) and m["step"] == 0.1 and m["stop"] == 1.0
-    assert m["parameters"]["bad.fail_time"] == {"value": "0.3", "origin": "inline binding of 'bad'"}
+    assert m["parameters"]["bad.fail_time"] == {
+        "value": "0.3",
+        "unit": "",
+        "origin": "inline binding of 'bad'",
+        "file": str(folder / "SystemStructure.ssd"),  # the file a user edits to change it
+    }
     assert set(m["fmus"]) == {"clock", "bad"} and len(m["fmus"]["bad"]["sha256"]) == 64
     assert m["versions"]["fmpy"] and m["versions"]["pythonfmu"]
     rows = list(csv.reader((out / "results.csv").read_text().splitlines()))

@@ -65,17 +65,20 @@ def test_two_runs_are_byte_identical_and_the_manifest_reruns_them(folder, tmp_pa
     m2 = cli(folder, tmp_path / "b")
     a, b = (tmp_path / "a" / "results.csv").read_bytes(), (tmp_path / "b" / "results.csv").read_bytes()
     assert a == b and len(a.splitlines()) == 2 + 31
-    m1.pop("wall_time_s"), m2.pop("wall_time_s")
+    for m in (m1, m2):
+        m.pop("wall_time_s")
+        assert set(m.pop("run")) == {"pid", "started", "finished"}
     assert m1 == m2 and m1["complete"] is True
 
     # everything needed to rerun is in the manifest
+    ssd = folder / "SystemStructure.ssd"
     assert m1["system_sha256"] == file_sha256(folder) and len(m1["system_sha256"]) == 64
     assert set(m1["versions"]) >= {"vesselpf", "fmpy", "pythonfmu", "numpy", "python"}
     assert (m1["step"], m1["stop"], m1["output_interval"]) == (0.01, 3.0, 0.1)
     assert m1["parameters"] == {
-        "clock.offset": {"value": "0.05", "origin": "inline binding of 'clock'"},
-        "g.k": {"value": "0.7", "origin": "inline binding of 'g'"},
-        "int.x0": {"value": "0.3", "origin": "init.ssv"},
+        "clock.offset": {"value": "0.05", "unit": "", "origin": "inline binding of 'clock'", "file": str(ssd)},
+        "g.k": {"value": "0.7", "unit": "", "origin": "inline binding of 'g'", "file": str(ssd)},
+        "int.x0": {"value": "0.3", "unit": "", "origin": "init.ssv", "file": str(folder / "init.ssv")},
     }
     for comp, ident in m1["fmus"].items():
         fmu = folder / "resources" / ident["file"]
@@ -89,5 +92,5 @@ def test_two_runs_are_byte_identical_and_the_manifest_reruns_them(folder, tmp_pa
 
     # the comparison can fail: another x0 gives other bytes (and the manifest records the override)
     res = simulate(folder, step=0.01, output_interval=0.1, out_dir=tmp_path / "d", parameters={"int.x0": 0.31})
-    assert res.parameters["int.x0"] == {"value": "0.31", "origin": "override"}
+    assert res.parameters["int.x0"] == {"value": "0.31", "unit": "", "origin": "override"}
     assert (tmp_path / "d" / "results.csv").read_bytes() != a

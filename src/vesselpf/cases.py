@@ -121,6 +121,16 @@ class CaseStudy:
         """The initial state at the pivot point (the paper's [u_r, v_r, r, x, y, psi] as x, y, psi, u_r, v_r, r)."""
         return cg_to_point(self.initial_cg(), self.hull.pivot_offset())
 
+    @property
+    def overrides(self) -> dict[str, object]:
+        """'<component>.<variable>' -> value of every value set by :meth:`with_parameters` (not from a file)."""
+        return {
+            key: self.values[comp][var]
+            for key, origin in self.origins.items()
+            if origin == "override"
+            for comp, _, var in [key.partition(".")]
+        }
+
     # -- changing a case -------------------------------------------------------------------------------------------
     def with_parameters(self, overrides: Mapping[str, float] | None) -> CaseStudy:
         """This case with '<component>.<variable>' -> value overrides (the components must exist)."""

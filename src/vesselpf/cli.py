@@ -3,12 +3,25 @@
 from __future__ import annotations
 
 import argparse
+import sys
+
+from . import __version__
 
 
 def _build(args) -> int:
+    from .results_folder import FolderError, describe_os_error, usable_folder
     from .ssp.systems import build_all
 
-    for path in build_all(args.dest, ssp=not args.fmus_only):
+    try:
+        usable_folder(args.dest, "--dest")
+        paths = build_all(args.dest, ssp=not args.fmus_only)
+    except FolderError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"error: --dest {args.dest}: {describe_os_error(exc)} ({exc.filename or exc})", file=sys.stderr)
+        return 2
+    for path in paths:
         print(path)
     return 0
 
@@ -33,6 +46,7 @@ def _verify(args) -> int:
 
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="vesselpf", description=__doc__)
+    p.add_argument("--version", action="version", version=f"vesselpf {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     b = sub.add_parser("build", help="build the FMUs (and the case-study .ssp archives) into dist/")

@@ -9,20 +9,26 @@ CSV and the manifest (complete = false, the error) are kept and the exit code is
 from __future__ import annotations
 
 import hashlib
-import json
+import math
 import os
+import signal
 import sys
+import threading
+from dataclasses import dataclass
 from pathlib import Path
 
 from . import __version__
-from .cases import CASES
+from .cases import CASES, CaseStudy
 from .master import SimulationError, SystemStructureError
 from .master.recording import Result
-from .master.simulation import Simulation
+from .master.simulation import Experiment, Simulation
 from .resources import data_dir
+from .results_folder import write_json_atomic  # noqa: F401 - the sweep's manifest writes with it
 
 CSV_NAME = "results.csv"
 MANIFEST_NAME = "manifest.json"
+#: what a build cache folder holds (part of the cache key): the FMUs and per-topic case archives (built_case)
+CACHE_LAYOUT = "fmus + case archives with the per-topic .ssv files"
 
 
 def source_hash() -> str:
@@ -41,7 +47,7 @@ def source_hash() -> str:
         *(pkg / "ssp").glob("*.py"),
     ]
     files.update({f"vesselpf/{p.relative_to(pkg).as_posix()}": p for p in code})
-    h = hashlib.sha256()
+    h = hashlib.sha256(CACHE_LAYOUT.encode())
     for name in sorted(files):
         h.update(name.encode())
         h.update(b"\0")
@@ -53,15 +59,20 @@ def cache_dir() -> Path:
     return Path(os.environ.get("VESSELPF_CACHE", Path.home() / ".cache" / "vesselpf"))
 
 
+def case_archive_path(name: str) -> Path:
+    """Where :func:`built_case` keeps the archive of the built-in case ``name`` for the current sources."""
+    return cache_dir() / source_hash() / f"{name}.ssp"
+
+
 def built_case(name: str) -> Path:
     """The .ssp archive of a built-in case, built (``vesselpf.ssp.systems.build_all``) once per source hash."""
     from .ssp.systems import build_all
 
-    dest = cache_dir() / source_hash()
-    ssp = dest / f"{name}.ssp"
+    ssp = case_archive_path(name)
+    dest = ssp.parent
     if not ssp.is_file():
         tmp = dest.with_name(dest.name + f".tmp{os.getpid()}")
-        build_all(tmp, ssp=True)
+        build_all(tmp, ssp=True, merged=False)  # the per-topic .ssv files: each value names the file to edit
         try:
             os.replace(tmp, dest)
         except OSError:  # another process built it meanwhile
@@ -83,7 +94,11 @@ def built_case(name: str) -> Path:
 
 
 def _resolve(system) -> tuple:
-    """(path to run, case or None, label)."""
+    """(path to run, case or None, label) of a built-in name, a :class:`CaseStudy` or a system path (nothing is
+    built for a name that is none of them)."""
+    if isinstance(system, CaseStudy):
+        path = built_case(system.name) if system.name in CASES else Path(system.source)
+        return path, system, system.name
     if isinstance(system, str) and system in CASES:
         return built_case(system), CASES[system], system
     path = Path(system)
@@ -92,6 +107,54 @@ def _resolve(system) -> tuple:
             f"{system}: not a built-in case ({', '.join(CASES)}) nor an existing .ssp/.ssd/folder"
         )
     return path, None, path.stem if path.suffix else path.name
+
+
+def experiment_defaults(case, spec) -> tuple[float | None, float | None, float | None]:
+    """(step, stop, output interval) a run uses when none is given: the case's (its system's DefaultExperiment,
+    read by :mod:`vesselpf.cases`), else the SSD's."""
+    if case is not None:
+        return case.step, case.stop_time, case.output_interval
+    return spec.step, spec.stop_time, spec.output_interval
+
+
+def checked_experiment(start: float, defaults, step=None, stop=None, output_interval=None, timeout=None) -> Experiment:
+    """The :class:`~vesselpf.master.simulation.Experiment` of the given values and ``defaults``; ValueError naming
+    the option (``--step``, ``--stop``, ...) otherwise. Nothing is created."""
+    d_step, d_stop, d_out = defaults
+    step = d_step if step is None else step
+    stop = d_stop if stop is None else stop
+    if step is None or stop is None:
+        raise SystemStructureError(
+            f"give the {'step' if step is None else 'stop time'}: the SSD's DefaultExperiment has none"
+        )
+    output_interval = output_interval if output_interval is not None else (d_out or step)
+    for option, value in (("--step", step), ("--output-interval", output_interval), ("--timeout", timeout)):
+        if value is not None and not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ValueError(f"{option} {value!r}: must be a finite number of seconds above 0")
+    if not (isinstance(stop, (int, float)) and math.isfinite(stop) and stop > start):
+        raise ValueError(f"--stop {stop!r}: must be a finite time after the start time {start:g} s")
+    try:
+        return Experiment.check(start, float(step), float(stop), float(output_interval), timeout)
+    except ValueError as exc:
+        raise ValueError(f"--step {step:g}, --stop {stop:g}, --output-interval {output_interval:g}: {exc}") from None
+
+
+def _progress_bar(system, start: float, stop: float):
+    """A tqdm bar over simulated time and its callback ``progress(t)``."""
+    from tqdm import tqdm
+
+    bar = tqdm(
+        total=float(stop) - start,
+        unit="s",
+        desc=f"simulating {Path(str(system)).name}",
+        bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s [{elapsed}<{remaining}]",
+        mininterval=0.5,
+    )
+
+    def callback(t):
+        bar.update((t - start) - bar.n)  # tqdm throttles the redraws (mininterval)
+
+    return bar, callback
 
 
 def simulate(
@@ -104,51 +167,37 @@ def simulate(
     parameters: dict[str, object] | None = None,
     timeout: float | None = None,
 ) -> Result:
-    """Run ``system`` ('sine' | 'zigzag' | path to .ssp / .ssd / folder) and return its :class:`Result`.
+    """Run ``system`` ('sine' | 'zigzag' | a :class:`~vesselpf.cases.CaseStudy` | path to .ssp / .ssd / folder)
+    and return its :class:`Result`.
 
-    Defaults: from :mod:`vesselpf.cases` for built-in names, from the SSD's DefaultExperiment otherwise.
-    ``out_dir``: also stream ``results.csv`` there. ``parameters``: '<component>.<variable>' -> value overrides.
-    ``timeout``: wall-clock limit [s] of the run (docs/reliability.md).
+    Defaults: the case's (:mod:`vesselpf.cases`, read from its ``.ssv`` files and SSD) for a built-in name or a
+    case, the SSD's DefaultExperiment otherwise. ``parameters``: '<component>.<variable>' -> value overrides; for a
+    case they go through :meth:`CaseStudy.with_parameters` (the one way to change a case), and a case's own
+    overrides are applied too. ``out_dir``: also stream ``results.csv`` there. ``timeout``: wall-clock limit [s]
+    of the run (docs/reliability.md). Every argument is checked before anything is built or shown.
     Raises :class:`vesselpf.master.SimulationError` (``.result`` holds the partial results) if a call fails.
     """
-    path, case, _ = _resolve(system)
+    if isinstance(system, str) and system not in CASES and not Path(system).exists():
+        _resolve(system)  # the error naming the built-in cases, before anything is built
+    case = system if isinstance(system, CaseStudy) else CASES.get(system) if isinstance(system, str) else None
+    if case is not None:
+        case = case.with_parameters(parameters)
+        parameters = case.overrides
+        checked_experiment(0.0, experiment_defaults(case, None), step, stop, output_interval, timeout)
+    path, _, _ = _resolve(case if case is not None else system)
     sim = Simulation(path, parameters)
     try:
-        if case is not None:
-            step = case.step if step is None else step
-            stop = case.stop_time if stop is None else stop
-            output_interval = case.output_interval if output_interval is None else output_interval
-        step = sim.spec.step if step is None else step
-        stop = sim.spec.stop_time if stop is None else stop
-        if step is None or stop is None:
-            raise SystemStructureError(
-                f"{sim.spec.location}: give the {'step' if step is None else 'stop time'}: "
-                f"the SSD's DefaultExperiment has none"
-            )
-        output_interval = output_interval if output_interval is not None else (sim.spec.output_interval or step)
+        exp = checked_experiment(
+            sim.spec.start_time, experiment_defaults(case, sim.spec), step, stop, output_interval, timeout
+        )
     except Exception:
         sim.close()
         raise
     csv_path = Path(out_dir) / CSV_NAME if out_dir is not None else None
-    bar = None
-    callback = None
-    if progress:
-        from tqdm import tqdm
-
-        t0 = sim.spec.start_time
-        bar = tqdm(
-            total=float(stop) - t0,
-            unit="s",
-            desc=f"simulating {Path(str(system)).name}",
-            bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s [{elapsed}<{remaining}]",
-            mininterval=0.5,
-        )
-
-        def callback(t):
-            bar.update((t - t0) - bar.n)  # tqdm throttles the redraws (mininterval)
-
+    label = system if case is None else case.name
+    bar, callback = _progress_bar(label, exp.start, exp.stop) if progress else (None, None)
     try:
-        return sim.run(step, stop, output_interval, csv_path, callback, timeout=timeout)
+        return sim.run(exp.h, exp.stop, exp.every * exp.h, csv_path, callback, timeout=timeout)
     finally:
         if bar is not None:
             bar.close()
@@ -251,62 +300,245 @@ def manifest(
     return doc
 
 
-def write_json_atomic(path: Path, doc: dict) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(doc, indent=2, sort_keys=False) + "\n")
-    os.replace(tmp, path)
-    return path
+#: exit codes of ``vesselpf run`` by the manifest's status (2: the arguments or the system could not be used)
+EXIT_CODES = {"complete": 0, "failed": 1, "timeout": 1, "interrupted": 130, "terminated": 143}
 
 
-def run_command(args) -> int:
-    """``vesselpf run``: simulate, write results.csv + manifest.json (+ figures); non-zero exit on failure."""
+def owned_files() -> list[str]:
+    """The files ``vesselpf run`` writes into its folder besides the manifest: removed before a rerun writes."""
+    from .analysis.plots import FIGURES
+
+    return [CSV_NAME, *(name for name, *_ in FIGURES)]
+
+
+def editable_files(parameters: dict[str, dict], path: Path, case_name: str | None) -> dict[str, dict]:
+    """``parameters`` (``Result.parameters``) with, per value, ``file``: the file a user edits to change it
+    (``ssp/<case>/<file>.ssv`` of a built-in case; the folder's file; the SSD for an inline binding; None for an
+    override) and, for a value inside an ``.ssp``, ``archive``."""
+    from .ssp.systems import case_folder
+
+    out = {}
+    for key, entry in parameters.items():
+        entry = dict(entry)
+        origin = str(entry.get("origin", ""))
+        inline = origin.startswith("inline")
+        if origin == "override":
+            entry["file"] = None
+        elif case_name is not None:
+            folder = case_folder(case_name)
+            entry["file"] = str(folder / ("SystemStructure.ssd" if inline else origin))
+        elif path.is_dir() or path.suffix.lower() == ".ssd":
+            folder = path if path.is_dir() else path.parent
+            entry["file"] = str(folder / ("SystemStructure.ssd" if inline else origin))
+        else:
+            entry["file"], entry["archive"] = ("SystemStructure.ssd" if inline else origin), str(path)
+        out[key] = entry
+    return out
+
+
+def check_csv(result: Result | None) -> str | None:
+    """Why the results CSV does not hold exactly the run's rows, whole (None if it does)."""
+    if result is None or result.csv_path is None:
+        return None
+    from .master.recording import TornFileError, read_csv
+
+    try:
+        read_csv(result.csv_path, rows=len(result.time))
+    except (TornFileError, OSError, ValueError, StopIteration) as exc:
+        return f"{result.csv_path.name} does not hold the run's rows: {exc}"
+    return None
+
+
+class StopSignals:
+    """SIGTERM and SIGHUP handled like Ctrl-C while :attr:`raising` (the master stops at the next communication
+    point and the manifest says why); recorded only otherwise (while the manifest is written)."""
+
+    HANDLED = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+    def __init__(self):
+        self.caught: int | None = None
+        self.raising = True
+        self._old: dict = {}
+
+    def _handler(self, signum, frame) -> None:
+        self.caught = signum
+        if not self.raising:
+            return
+        interrupt = signal.getsignal(signal.SIGINT)
+        if callable(interrupt):
+            interrupt(signal.SIGINT, frame)  # whatever Ctrl-C does now (the master may defer it)
+        raise KeyboardInterrupt
+
+    @property
+    def name(self) -> str:
+        return signal.Signals(self.caught).name if self.caught is not None else ""
+
+    def __enter__(self) -> StopSignals:
+        if threading.current_thread() is threading.main_thread():
+            self._old = {s: signal.signal(s, self._handler) for s in self.HANDLED}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for s, old in self._old.items():
+            signal.signal(s, old if old is not None else signal.SIG_DFL)
+
+
+@dataclass
+class RunPlan:
+    """The checked arguments of ``vesselpf run``: label, case (None for a system path), system path, out folder."""
+
+    label: str
+    case: CaseStudy | None
+    path: Path | None
+    out: Path
+
+
+def plan_run(args) -> RunPlan:
+    """Check every argument of ``vesselpf run`` before anything is created or printed; ValueError naming the
+    option. A system file that cannot be read is left to the run (its error goes into the manifest)."""
+    from .master.ssd import read_system
+    from .results_folder import usable_folder
+
     label = str(args.system)
-    out = Path(args.out) if args.out else Path("results") / (Path(label).stem if label not in CASES else label)
-    out.mkdir(parents=True, exist_ok=True)
-    result, error, code = None, None, 0
-    timeout = getattr(args, "timeout", None)
-    warnings: dict[str, str] = {}
-    if label in CASES:  # the paper's assumptions for the case's own parameters, before the run
-        warnings.update(assumption_warnings(CASES[label]))
-        for name, msg in warnings.items():
-            print(f"warning [{name}]: {msg}", file=sys.stderr)
+    case = CASES.get(label)
+    path = None
+    if case is None:
+        path = Path(label)
+        if not path.exists():
+            raise ValueError(f"{label}: not a built-in case ({', '.join(CASES)}) nor an existing .ssp/.ssd/folder")
+    out = Path(args.out) if args.out else Path("results") / (label if case is not None else path.stem or path.name)
+    usable_folder(out, "--out")
+    spec = None
+    if case is None:
+        try:
+            spec = read_system(path)
+        except SystemStructureError:
+            spec = None  # reported by the run, into the manifest
+    if case is not None or spec is not None:
+        start = spec.start_time if spec is not None else 0.0
+        checked_experiment(
+            start,
+            experiment_defaults(case, spec),
+            args.step,
+            args.stop,
+            args.output_interval,
+            getattr(args, "timeout", None),
+        )
+    return RunPlan(label, case, path, out)
+
+
+def _simulate_for(plan: RunPlan, args, stop: StopSignals) -> tuple[Result | None, str | None, str, int]:
+    """(result, error, status, exit code) of the run itself."""
     try:
         result = simulate(
             args.system,
             step=args.step,
             stop=args.stop,
             output_interval=args.output_interval,
-            out_dir=out,
+            out_dir=plan.out,
             progress=not args.quiet,
-            timeout=timeout,
+            timeout=getattr(args, "timeout", None),
         )
+        return result, None, "complete", 0
     except SimulationError as exc:
-        result, error, code = exc.result, str(exc), 1
+        return exc.result, str(exc), exc.kind, EXIT_CODES.get(exc.kind, 1)
     except (SystemStructureError, ValueError, FileNotFoundError) as exc:
-        error, code = str(exc), 2
+        return None, str(exc), "failed", 2
+    except KeyboardInterrupt:  # before the master ran (building the FMUs, loading the system)
+        return None, "interrupted before the run started", "interrupted", 130
+    finally:
+        stop.raising = False
+
+
+def _figures(result: Result | None, plan: RunPlan, args, warnings: dict) -> list[Path]:
+    """The figures of a run with more than one row (a failure to write them is a warning, not a traceback)."""
+    if result is None or len(result.time) < 2 or args.no_plots:
+        return []
+    from .analysis.plots import make_figures
+
+    try:
+        return make_figures(result, plan.out, plan.case)
+    except (OSError, KeyboardInterrupt) as exc:
+        from .results_folder import describe_os_error
+
+        why = describe_os_error(exc) if isinstance(exc, OSError) else "interrupted"
+        warnings["figures"] = f"the figures were not all written: {why}"
+        return sorted(p for p in plan.out.glob("*.png"))
+
+
+def _conclude(plan: RunPlan, args, outcome, warnings: dict, stop: StopSignals) -> tuple[dict, list[Path], int]:
+    """The final manifest and files of a run and its exit code (after the run: C_r warning, figures, CSV check)."""
+    result, error, status, code = outcome
+    if stop.caught is not None and status in ("interrupted", "failed"):
+        status, code = "terminated", EXIT_CODES["terminated"]
+        error = f"stopped by {stop.name}: {error}"
     cr = c_r_warning(result)
     if cr is not None:
         warnings["Condition 1"] = cr
         print(f"warning [Condition 1]: {cr}", file=sys.stderr)
-    path = Path(label)
-    if label in CASES and code != 2:
-        path = cache_dir() / source_hash() / f"{label}.ssp"  # the archive simulate() ran
-    extra = {"timeout_s": timeout, "system_file": str(path), "system_sha256": file_sha256(path)}
-    write_json_atomic(out / MANIFEST_NAME, manifest(result, label, error, warnings, extra))
-    if error:
-        print(f"error: {error}", file=sys.stderr)
-    if result is not None and len(result.time) > 1 and not args.no_plots:
-        from .analysis.plots import make_figures
+    files = [*_figures(result, plan, args, warnings)]
+    bad_csv = check_csv(result)
+    if bad_csv is not None:
+        error = f"{error}; {bad_csv}" if error else bad_csv
+        status, code = ("failed", code or 1) if status == "complete" else (status, code)
+    if result is not None and result.csv_path is not None and result.csv_path.exists():
+        files.append(result.csv_path)
+    path = plan.path if plan.case is None else case_archive_path(plan.label)
+    extra = {
+        "status": status,
+        "reason": error,
+        "timeout_s": getattr(args, "timeout", None),
+        "system_file": str(path),
+        "system_sha256": file_sha256(path),
+    }
+    doc = manifest(result, plan.label, error, warnings, extra)
+    doc["complete"] = status == "complete" and bool(doc["complete"])
+    if "parameters" in doc:
+        doc["parameters"] = editable_files(doc["parameters"], Path(path), plan.label if plan.case else None)
+    return doc, files, code
 
-        case = CASES.get(label)
-        for p in make_figures(result, out, case):
-            if not args.quiet:
+
+def run_command(args) -> int:
+    """``vesselpf run``: check the arguments, lock and clear the results folder, simulate, write results.csv and
+    the figures, then the manifest (last, atomically, with the status and its reason). Exit code: 0 complete, 1
+    the run stopped (a failure or the wall-clock limit), 2 bad arguments or a system that cannot be loaded, 130
+    interrupted (Ctrl-C), 143 terminated (SIGTERM/SIGHUP); docs/reliability.md."""
+    from .results_folder import FolderError, ResultsFolder, print_notes
+
+    try:
+        plan = plan_run(args)
+    except (ValueError, FolderError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    folder = ResultsFolder(plan.out, MANIFEST_NAME, owned_files())
+    try:
+        folder.lock(command="vesselpf run " + " ".join(sys.argv[2:] if len(sys.argv) > 2 else [plan.label]))
+        folder.begin({"system": plan.label, "versions": versions()})
+    except FolderError as exc:
+        folder.unlock()
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    with folder, StopSignals() as stop:
+        print_notes(folder)
+        warnings: dict[str, str] = {}
+        if plan.case is not None:  # the paper's assumptions for the case's own parameters, before the run
+            warnings.update(assumption_warnings(plan.case))
+            for name, msg in warnings.items():
+                print(f"warning [{name}]: {msg}", file=sys.stderr)
+        outcome = _simulate_for(plan, args, stop)
+        doc, files, code = _conclude(plan, args, outcome, warnings, stop)
+        try:
+            folder.finish(doc, files)
+        except FolderError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            code = code or 1
+        if doc["reason"]:
+            print(f"error: {doc['reason']}", file=sys.stderr)
+        result = outcome[0]
+        if not args.quiet:
+            for p in files:
                 print(p)
-    if not args.quiet and result is not None:
-        print(out / CSV_NAME)
-        print(out / MANIFEST_NAME)
-        if result.wall_time is not None:
-            print(f"{len(result.time)} rows, wall time {result.wall_time:.1f} s, complete: {result.complete}")
+            print(plan.out / MANIFEST_NAME)
+            if result is not None and result.wall_time is not None:
+                print(f"{len(result.time)} rows, wall time {result.wall_time:.1f} s, status: {doc['status']}")
     return code

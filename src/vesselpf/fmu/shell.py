@@ -13,7 +13,13 @@ in an FMU state, and turns every Python exception into ``fmi2Fatal`` with the ex
   its value), the outputs keep their last good values, and every following ``doStep`` returns ``fmi2Discard`` until
   the cause is gone (a bad parameter stays: the instance never steps).
 - ``_get_fmu_state``/``_set_fmu_state`` save every input and parameter value plus the attributes a shell lists in
-  ``internal_state`` (states, latches, cached outputs), so restoring reproduces the run exactly.
+  ``internal_state`` (states, latches, cached outputs), so restoring reproduces the run exactly. A state carries
+  its FMU's model identifier and :data:`STATE_FORMAT`; a state of another FMU (or format, or set of variables) is
+  refused: an error is logged naming both, the instance keeps its current state, and every ``doStep`` returns
+  ``fmi2Discard`` until a valid state is set (pythonfmu 0.7.0 ignores ``_set_fmu_state``'s result, so
+  fmi2SetFMUstate itself returns fmi2OK; raising would make it fmi2Fatal, the instance unusable).
+- Work bound: a ``doStep`` whose RK4 substeps would exceed ``vesselpf.model.integrate.MAX_SUBSTEPS`` is refused
+  (fmi2Discard, logged) before any work, so ``doStep`` always returns in bounded time.
 """
 
 from __future__ import annotations
@@ -58,6 +64,8 @@ UNITS: dict[str, dict[str, int]] = {
 
 #: exceptions the core raises for inputs or parameters it cannot use (VesselError, ControlError are ValueErrors)
 EXPECTED_ERRORS = (ValueError, ArithmeticError)
+#: version of the layout of a saved FMU state (``_get_fmu_state``); a state of another version is refused
+STATE_FORMAT = 1
 
 
 def first_non_finite(values: Iterable[tuple[str, float]]) -> str | None:
@@ -95,6 +103,7 @@ class VesselFmu(Fmi2Slave):
         self._last_out: dict[str, float] = {}  # last good value of each output (0 before the first one)
         self._in_init = True  # until exitInitializationMode: outputs follow the values set so far
         self._configured = False  # configure() ran on the current parameters and inputs
+        self._state_error: str | None = None  # the last fmi2SetFMUstate was refused: never step until a good one
 
     # -- declaring variables ------------------------------------------------------------------------------------
     def _store(self, name: str, unit: str) -> None:
@@ -186,6 +195,8 @@ class VesselFmu(Fmi2Slave):
                 raise ValueError(f"output {name} = {value!r} is not finite")
         except Exception as exc:
             message = self._describe(exc)
+            if isinstance(exc, ArithmeticError):
+                message = f"output {name} cannot be computed: {message}"
             self.fail(message.split(" = ")[0], f"{message}; the outputs keep their last values")
             return self._last_out[name]
         self._last_out[name] = value
@@ -232,6 +243,8 @@ class VesselFmu(Fmi2Slave):
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self._config_error is not None:
             return self.fail("configuration", self._config_error)
+        if self._state_error is not None:
+            return self.fail("state", self._state_error)
         try:
             # every shell steps only finite inputs over a positive step
             message = self.check_inputs()
@@ -250,11 +263,25 @@ class VesselFmu(Fmi2Slave):
         self.clear_failure()
         return True
 
-    @staticmethod
-    def _describe(exc: BaseException) -> str:
+    def _describe(self, exc: BaseException) -> str:
+        """The message of a core error; a bare arithmetic error (an overflow names nothing) gets the largest inputs
+        and parameters, the likely cause."""
+        if isinstance(exc, ArithmeticError) and " = " not in str(exc):
+            what = {OverflowError: "numerical overflow", ZeroDivisionError: "division by zero"}.get(
+                type(exc), type(exc).__name__
+            )
+            return f"{what} ({exc}){self._largest_values()}"
         if isinstance(exc, EXPECTED_ERRORS):
             return str(exc)
         return f"internal error {type(exc).__name__}: {exc}"
+
+    def _largest_values(self, n: int = 3) -> str:
+        """``" at x = 1e+300, ..."``: the inputs and parameters of largest magnitude (above 1e6 only)."""
+        big = sorted(
+            ((abs(float(v)), k) for k, v in self._values.items() if isinstance(v, (int, float)) and abs(v) > 1e6),
+            reverse=True,
+        )[:n]
+        return " at " + ", ".join(f"{k} = {self._values[k]!r}" for _, k in big) if big else ""
 
     def check_inputs(self) -> str | None:
         """Failure message if an input is NaN or infinite."""
@@ -281,13 +308,50 @@ class VesselFmu(Fmi2Slave):
             value = getattr(self, attr)
             internal[attr] = dict(value) if isinstance(value, dict) else value
         return {
+            "fmu": type(self).__name__,  # = the modelIdentifier (pythonfmu names the model after the class)
+            "format": STATE_FORMAT,
             "values": dict(self._values),
             "internal": internal,
             "last_out": dict(self._last_out),
             "failure": [self._failure_key, self._config_error],
         }
 
+    def _foreign_state(self, state) -> str | None:
+        """Why ``state`` is not a state of this FMU, or None if it is."""
+        mine = type(self).__name__
+        if not isinstance(state, dict):
+            return f"it is not an FMU state ({type(state).__name__})"
+        if "invalid" in state:
+            return f"the serialized bytes are not an FMU state ({state['invalid']})"
+        owner = state.get("fmu")
+        if owner != mine:
+            return f"it is a state of {owner or 'an unknown FMU'}, not of {mine}"
+        if state.get("format") != STATE_FORMAT:
+            return f"its format {state.get('format')!r} is not this {mine}'s format {STATE_FORMAT}"
+        if (
+            set(state.get("values", ())) != set(self._values)
+            or set(state.get("internal", ())) != set(self.internal_state)
+            or set(state.get("last_out", ())) != set(self._last_out)
+        ):
+            return f"it has other variables than this {mine} (another version of the FMU?)"
+        return None
+
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes):
+        """The deserialized state; bytes that are not one give a state :meth:`_set_fmu_state` refuses (an exception
+        here would be fmi2Fatal)."""
+        try:
+            return Fmi2Slave._fmu_state_from_bytes(state)
+        except Exception as exc:
+            return {"fmu": None, "invalid": f"{type(exc).__name__}: {exc}"}
+
     def _set_fmu_state(self, state):
+        why = self._foreign_state(state)
+        if why is not None:  # refused without raising (an exception would be fmi2Fatal): logged, state kept
+            self._state_error = f"fmi2SetFMUstate refused: {why}; the instance keeps its state and will not step"
+            self._failure_key = None
+            return self.fail("state", self._state_error)
+        self._state_error = None
         for name, value in state["values"].items():
             self._values[name] = value
         for attr, value in state["internal"].items():

@@ -607,6 +607,7 @@ def swap_hull(
 def swap_command(args) -> int:
     """``vesselpf swap-hull``: write the system, print its path and any unit notes; exit 2 on a bad input."""
     try:
+        check_swap_inputs(args)
         case = CASES[args.case]
         keys = [k for _, k in SYSTEMS[case.name].topology.components]
         try:
@@ -622,6 +623,27 @@ def swap_command(args) -> int:
         print(f"note: {note}")
     print(out)
     return 0
+
+
+def check_swap_inputs(args) -> None:
+    """Every input file of ``vesselpf swap-hull`` exists and ``--out`` can be written, before anything is built."""
+    for option, value in (("--fmu", args.fmu), ("--map", args.map), ("--params", args.params)):
+        p = Path(value)
+        if not p.is_file():
+            raise SwapError(f"{option} {value}: {'is a folder, not a file' if p.is_dir() else 'no such file'}")
+    out = Path(args.out)
+    if out.suffix.lower() == ".ssp" and out.is_dir():
+        raise SwapError(f"--out {out}: is a folder; give a new .ssp file (or a folder path without .ssp)")
+    if out.suffix.lower() != ".ssp" and out.exists() and not out.is_dir():
+        raise SwapError(f"--out {out}: is a file, not a folder")
+    for parent in out.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise SwapError(f"--out {out}: {parent} is a file, not a folder")
+            break
+    fmus = Path(args.fmus)
+    if fmus.exists() and not fmus.is_dir():
+        raise SwapError(f"--fmus {fmus}: is a file, not a folder")
 
 
 def _build_ours(folder) -> dict[str, Path]:

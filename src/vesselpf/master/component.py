@@ -9,6 +9,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import hashlib
+import re
 import zipfile
 from collections.abc import Sequence
 from ctypes import byref
@@ -65,6 +66,19 @@ def _shared_callbacks():
     return _CALLBACKS
 
 
+class _Log(collections.deque):
+    """The last messages of one FMU's log, and how many messages of status error or fatal it has logged."""
+
+    def __init__(self, maxlen: int = 20):
+        super().__init__(maxlen=maxlen)
+        self.errors = 0
+
+    def append(self, text: str) -> None:
+        super().append(text)
+        if text.startswith(("[error]", "[fatal]")):
+            self.errors += 1
+
+
 class FMICallFailed(Exception):
     """An FMI call returned discard/error/fatal (converted to :class:`SimulationError` by the master)."""
 
@@ -93,7 +107,9 @@ class ComponentInstance:
         self._check_binary()
         self.sha256 = hashlib.sha256(self.fmu_path.read_bytes()).hexdigest()
         self.unzip_dir = extract(str(self.fmu_path), unzipdir=str(Path(unzip_root) / name))
-        self.messages: collections.deque = collections.deque(maxlen=20)
+        self.messages: _Log = _Log()
+        #: parameter name -> (value text, origin) of every start value set (to name a parameter in an error)
+        self.applied: dict[str, tuple[str, str]] = {}
         self.fmu = None
         self.time = 0.0
 
@@ -150,6 +166,25 @@ class ComponentInstance:
 
     def exit_initialization(self) -> None:
         self.call("fmi2ExitInitializationMode", self.fmu.exitInitializationMode)
+        self.raise_logged_errors("fmi2ExitInitializationMode")
+
+    def raise_logged_errors(self, call: str) -> None:
+        """:class:`FMICallFailed` if the FMU has logged an error or fatal message: an FMU that returns fmi2OK but
+        logs an error during initialization (pythonfmu ignores the result of exit_initialization_mode, so our
+        shells log there) has not initialized. Parameters written as ``name = ...`` in the log are named with
+        their value and origin."""
+        if not self.messages.errors:
+            return
+        log = " | ".join(m for m in self.messages if m.startswith(("[error]", "[fatal]")))
+        named = [
+            f"'{self.name}.{p}' = {text} from {origin}"
+            for p, (text, origin) in self.applied.items()
+            if re.search(rf"(?<![\w.]){re.escape(p)} = ", log)
+        ]
+        detail = f"the FMU logged an error during initialization: {log}"
+        if named:
+            detail += f" (parameter {', '.join(named)})"
+        raise FMICallFailed(self.name, call, self.time, detail)
 
     def do_step(self, t: float, h: float) -> None:
         self.time = t
@@ -205,6 +240,7 @@ class ComponentInstance:
                 raise ValueError(f"unsupported variable type {var.type}")
         except ValueError as exc:
             raise SystemStructureError(f"{origin}: parameter '{self.name}.{name}' = {text!r}: {exc}") from None
+        self.applied[name] = (str(text), origin)
         return value
 
     def _real_call(self, function: str, names: Sequence[str]):

@@ -8,7 +8,9 @@ class SystemStructureError(ValueError):
 
 
 class SimulationError(RuntimeError):
-    """A run stopped: ``component``, FMI ``call`` and simulation ``time`` named; ``result`` holds what was recorded."""
+    """A run stopped: ``component``, FMI ``call`` and simulation ``time`` named; ``result`` holds what was recorded;
+    ``kind``: why, as a manifest status: ``failed`` (a call or the disk failed), ``interrupted`` (Ctrl-C) or
+    ``timeout`` (the wall-clock limit)."""
 
     def __init__(
         self,
@@ -17,8 +19,10 @@ class SimulationError(RuntimeError):
         component: str | None = None,
         call: str | None = None,
         time: float | None = None,
+        kind: str = "failed",
     ):
         super().__init__(message)
+        self.kind = kind
         self.result = result
         self.component = component
         self.call = call

@@ -2,11 +2,18 @@
 
 CSV format (docs/master.md): first header row ``time,<component>.<variable>,...``, second header row the units
 (``s`` for time, empty where the FMU declares none), then one row per output time, values in ``repr`` precision.
+
+Every row reaches the file whole or not at all: it is written with one ``write`` of the complete line (unbuffered)
+and, if that write fails or is short (a full disk), the file is cut back to the end of the last whole row before
+the error is raised (:class:`RecordingError`). :func:`read_csv` refuses a file whose last row is cut short.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,20 +47,56 @@ class Result:
         return {k: float(v[i]) for k, v in self.columns.items()}
 
 
-def read_csv(path: Path) -> Result:
-    """Read a results CSV written by :class:`Recorder` back into a :class:`Result` (``complete`` unknown: True)."""
-    with open(path, newline="") as fh:
-        rows = csv.reader(fh)
-        names = next(rows)
-        units = next(rows)
-        data = [[float(x) for x in r] for r in rows if r]
+class RecordingError(OSError):
+    """The results file could not be written (disk full, ...): the file ends with the last whole row."""
+
+    def __init__(self, code: int | None, message: str):
+        super().__init__(message)
+        self.errno = code
+
+
+class TornFileError(ValueError):
+    """A results CSV whose last row is cut short or whose rows do not match its header."""
+
+
+def _line(cells: Sequence[str]) -> bytes:
+    buf = io.StringIO()
+    csv.writer(buf).writerow(cells)
+    return buf.getvalue().encode()
+
+
+def read_csv(path: Path, rows: int | None = None) -> Result:
+    """Read a results CSV written by :class:`Recorder` back into a :class:`Result` (``complete`` unknown: True).
+
+    :class:`TornFileError` if the last row is cut short (the file does not end with a line break), a row has the
+    wrong number of cells, or ``rows`` (e.g. the manifest's ``rows``) differs from the number of data rows."""
+    path = Path(path)
+    text = path.read_bytes().decode()
+    if text and not text.endswith("\n"):
+        tail = text.rsplit("\n", 1)[-1]
+        raise TornFileError(
+            f"{path}: the last row is cut short ({len(tail)} characters without a line break, at line "
+            f"{text.count(chr(10)) + 1}): the file was not finished by the run that wrote it"
+        )
+    reader = csv.reader(io.StringIO(text, newline=""))
+    names = next(reader)
+    units = next(reader)
+    data = []
+    for i, r in enumerate(reader, start=3):
+        if not r:
+            continue
+        if len(r) != len(names):
+            raise TornFileError(f"{path}: line {i} has {len(r)} cells, the header {len(names)}")
+        data.append([float(x) for x in r])
+    if rows is not None and rows != len(data):
+        raise TornFileError(f"{path}: {len(data)} data rows, but {rows} were expected (manifest 'rows')")
     arr = np.array(data, dtype=float).reshape(-1, len(names))
     cols = {n: arr[:, i] for i, n in enumerate(names) if i > 0}
-    return Result(arr[:, 0], cols, dict(zip(names[1:], units[1:])), complete=True, csv_path=Path(path))
+    return Result(arr[:, 0], cols, dict(zip(names[1:], units[1:])), complete=True, csv_path=path)
 
 
 class Recorder:
-    """Collects rows in memory and, if ``csv_path`` is given, writes and flushes each row as it is recorded."""
+    """Collects rows in memory and, if ``csv_path`` is given, writes each row to it whole as it is recorded."""
 
     def __init__(self, names: Sequence[str], units: Sequence[str], csv_path: Path | None = None):
         self.names = list(names)
@@ -61,25 +104,43 @@ class Recorder:
         self.rows: list[list[float]] = []
         self.csv_path = Path(csv_path) if csv_path is not None else None
         self._fh = None
+        self._size = 0  # bytes of whole lines in the file
         if self.csv_path is not None:
-            self.csv_path.parent.mkdir(parents=True, exist_ok=True)
-            self._fh = open(self.csv_path, "w", newline="")  # noqa: SIM115 - kept open: rows stream in as recorded
-            self._w = csv.writer(self._fh)
-            self._w.writerow(["time", *self.names])
-            self._w.writerow(["s", *[u or "" for u in units]])
-            self._fh.flush()
+            try:
+                self.csv_path.parent.mkdir(parents=True, exist_ok=True)
+                self._fh = open(self.csv_path, "wb", buffering=0)  # noqa: SIM115 - kept open: rows stream in
+            except OSError as exc:
+                raise RecordingError(exc.errno, f"cannot create {self.csv_path}: {exc.strerror or exc}") from None
+            self._write(_line(["time", *self.names]) + _line(["s", *[u or "" for u in units]]))
+
+    def _write(self, data: bytes) -> None:
+        """One write of whole lines; on failure cut the file back to the last whole line and raise."""
+        try:
+            n = self._fh.write(data)
+            if n != len(data):
+                raise OSError(28, f"short write ({n} of {len(data)} bytes)")
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                self._fh.truncate(self._size)
+            self.close()
+            cause = os.strerror(exc.errno) if exc.errno else str(exc)
+            raise RecordingError(
+                exc.errno, f"cannot write {self.csv_path}: {cause}; the file ends with the last whole row"
+            ) from None
+        self._size += n
 
     def record(self, t: float, values: Sequence[float]) -> None:
         row = [t, *values]
-        self.rows.append(row)
         if self._fh is not None:
-            self._w.writerow([repr(float(v)) for v in row])
-            self._fh.flush()
+            self._write((",".join([repr(float(v)) for v in row]) + "\r\n").encode())
+        self.rows.append(row)  # after the file has it: rows and file agree even when the write fails
 
     def close(self) -> None:
+        """Close the file (never raises: every row was written when it was recorded)."""
         if self._fh is not None:
-            self._fh.close()
-            self._fh = None
+            fh, self._fh = self._fh, None
+            with contextlib.suppress(OSError):
+                fh.close()
 
     def result(self, complete: bool, error: str | None = None) -> Result:
         arr = np.array(self.rows, dtype=float).reshape(-1, len(self.names) + 1)

@@ -22,16 +22,27 @@ from .component import ComponentInstance, FMICallFailed, write_fmu
 from .errors import SimulationError, SystemStructureError, WallClockExceeded
 from .graph import Batch, resolve_links, schedule
 from .propagation import CallSite, Propagation, check_extrapolate
-from .recording import Recorder, Result
+from .recording import Recorder, RecordingError, Result
 from .ssd import check_parameter_values, read_system
+
+#: most macro steps of one run: more is refused before anything starts (1e9 steps of the case studies' four FMUs
+#: would take about a day; docs/master.md)
+MAX_STEPS = 10**9
 
 
 def _steps(span: float, h: float, what: str) -> int:
-    """Number of macro steps of length ``h`` in ``span``; error unless ``span`` is a whole number of steps."""
+    """Number of macro steps of length ``h`` in ``span``; error unless ``span`` is a whole number of steps, at most
+    :data:`MAX_STEPS`."""
     if not (math.isfinite(h) and h > 0):
         raise ValueError(f"macro step {h!r} must be finite and positive")
     if not (math.isfinite(span) and span >= 0):
         raise ValueError(f"{what} {span!r} must be finite and non-negative")
+    if h > span > 0:
+        raise ValueError(f"the macro step {h:g} s is longer than the {what} {span:g} s")
+    if span / h > MAX_STEPS:
+        raise ValueError(
+            f"{what} {span:g} s is {span / h:.3g} macro steps of {h:g} s: more than the bound of {MAX_STEPS:.0e}"
+        )
     n = round(span / h)
     if abs(n * h - span) > 1e-9 * max(1.0, span):
         raise ValueError(f"{what} {span!r} s is not a whole number of macro steps of {h!r} s")
@@ -137,9 +148,11 @@ class Simulation:
         return out
 
     def applied_parameters(self) -> dict[str, dict]:
-        """'<component>.<variable>' -> {value, origin} of every parameter the run applies."""
+        """'<component>.<variable>' -> {value, unit, origin} of every parameter the run applies (the unit from the
+        FMU's model description, '' if it declares none; origin: the .ssv file, 'inline binding of ...' or
+        'override')."""
         return {
-            f"{c}.{v}": {"value": val, "origin": origin}
+            f"{c}.{v}": {"value": val, "unit": self.models[c].variables[v].unit or "", "origin": origin}
             for c, params in self.parameters.items()
             for v, (_, val, origin) in params.items()
         }
@@ -171,7 +184,11 @@ class Simulation:
         exp = Experiment.check(self.spec.start_time, step, stop, output_interval, timeout)
         check_extrapolate(extrapolate, self.links)
         comps = [self.components[c] for c in self.order]
-        rec = Recorder(*self._columns(comps), csv_path)
+        try:
+            rec = Recorder(*self._columns(comps), csv_path)
+        except RecordingError as exc:
+            self.close()
+            raise SimulationError(str(exc), None, None, "writing the results", exp.start) from None
         if not keep_rows:  # stream to the CSV only: memory flat in run length; the Result holds the last row
             rec.rows = collections.deque(maxlen=1)
         site = CallSite(time=exp.start)
@@ -188,7 +205,9 @@ class Simulation:
             msg, where = self._failure_message(exc, site, watchdog)
             res = self._finish(rec, comps, exp, wall0, False, msg)
             self.close()
-            raise SimulationError(msg, res, *where) from None
+            timed_out = isinstance(exc, WallClockExceeded) or (watchdog is not None and watchdog.fired)
+            kind = "interrupted" if isinstance(exc, KeyboardInterrupt) else "timeout" if timed_out else "failed"
+            raise SimulationError(msg, res, *where, kind=kind) from None
         if watchdog is not None:
             watchdog.stop()
         res = self._finish(rec, comps, exp, wall0, True, None)
@@ -217,6 +236,8 @@ class Simulation:
             c.enter_initialization()
         prop = Propagation(self.components, self.batches, site, extrapolate, exp.start)
         prop.initialize(exp.start, self.components)
+        for c in comps:  # an output an FMU could not compute while initializing (logged, fmi2OK returned)
+            c.raise_logged_errors("fmi2GetReal (initialization)")
         return prop
 
     def _recorder_of(self, comps, rec: Recorder, prop: Propagation, site: CallSite):
@@ -244,6 +265,8 @@ class Simulation:
         record = self._recorder_of(comps, rec, prop, site)
         deadline = wall0 + exp.timeout if exp.timeout is not None else math.inf
         prop(exp.start)
+        for c in comps:
+            c.raise_logged_errors("fmi2GetReal (initialization)")
         record(exp.start)
         prop.last_good = exp.start
         for k in range(exp.n):
@@ -269,6 +292,9 @@ class Simulation:
             msg = str(exc)
         elif isinstance(exc, KeyboardInterrupt):
             msg = f"interrupted at t = {site.time:.6g} s"
+        elif isinstance(exc, RecordingError):  # the disk, not a component: the row of t was not written
+            msg = f"{exc} (t = {site.time:.6g} s)"
+            site.at(None, "writing the results")
         elif isinstance(exc, (SystemStructureError, WallClockExceeded)):
             msg = str(exc)
         else:  # an fmpy get/set failure: name the component being handled

@@ -124,11 +124,13 @@ def case_fmus(case: CaseSystem, fmus: Mapping[str, Path], mds: Mapping[str, obje
     }
 
 
-def pack_case_archives(dest, fmus: Mapping[str, Path]) -> list[Path]:
+def pack_case_archives(dest, fmus: Mapping[str, Path], merged: bool = True) -> list[Path]:
     """``dest/<case>.ssp`` for every built-in case, from the generated SSD, ``ssp/<case>/*.ssv`` and ``fmus``.
 
-    The archives carry one ``<component>.ssv`` per component, merged from the per-topic files: libcosim applies
-    only the first binding of a component and ecos one named parameter set (docs/interoperability.md).
+    ``merged`` (``vesselpf build``): the archives carry one ``<component>.ssv`` per component, merged from the
+    per-topic files: libcosim applies only the first binding of a component and ecos one named parameter set
+    (docs/interoperability.md). ``merged=False`` (the archives ``vesselpf run`` runs): the per-topic files as they
+    are in ``ssp/<case>/``, so that every applied value names the file a user edits.
     """
     mds = model_descriptions(fmus)
     out = []
@@ -136,6 +138,9 @@ def pack_case_archives(dest, fmus: Mapping[str, Path]) -> list[Path]:
         folder = case_folder(name)
         files = {SSD_NAME: case_ssd(case, mds, folder)}
         files.update({p.name: p.read_bytes() for p in sorted(folder.glob("*.ssv"))})
+        if not merged:
+            out.append(write_archive(Path(dest) / f"{name}.ssp", files, case_fmus(case, fmus, mds)))
+            continue
         with tempfile.TemporaryDirectory(prefix="vesselpf_case_") as td:
             editable = write_archive(Path(td) / f"{name}.ssp", files, case_fmus(case, fmus, mds))
             out.append(single_binding_ssp(editable, Path(dest) / f"{name}.ssp"))
@@ -153,12 +158,13 @@ def write_case_ssds(fmus: Mapping[str, Path]) -> list[Path]:
     return out
 
 
-def build_all(dest="dist", ssp: bool = True) -> list[Path]:
-    """``vesselpf build``: every FMU into ``dest`` and, with ``ssp``, the case-study ``.ssp`` archives beside them."""
+def build_all(dest="dist", ssp: bool = True, merged: bool = True) -> list[Path]:
+    """``vesselpf build``: every FMU into ``dest`` and, with ``ssp``, the case-study ``.ssp`` archives beside them
+    (``merged``: one parameter file per component, see :func:`pack_case_archives`)."""
     from ..fmu.build import build_fmus
 
     fmus = build_fmus(dest)
-    return [*fmus.values(), *(pack_case_archives(dest, fmus) if ssp else [])]
+    return [*fmus.values(), *(pack_case_archives(dest, fmus, merged) if ssp else [])]
 
 
 def main(argv=None) -> int:
