@@ -221,6 +221,25 @@ def test_connection_needs_an_output_and_an_input(tmp_path, fmus):
     )
 
 
+def test_a_reversed_connection_is_rejected(tmp_path, fmus):
+    """Was accepted silently (oriented output -> input by the master): SSP connections run start -> end."""
+    f = make(tmp_path / "s", fmus, connections=[("g", "u", "clock", "y", None)])
+    rejected(f, tmp_path, "connection g.u -> clock.y: reversed: it starts at the input g.u", "swap start and end")
+
+
+def test_a_truncated_ssd_inside_an_archive_names_the_file(tmp_path, fmus):
+    folder = make(tmp_path / "s", fmus)
+    data = ssd(folder).read_bytes()
+    ssp = tmp_path / "sys.ssp"
+    with zipfile.ZipFile(ssp, "w") as zf:
+        zf.writestr("SystemStructure.ssd", data[: len(data) // 2])
+        for p in (folder / "resources").iterdir():
+            zf.write(p, f"resources/{p.name}")
+    with pytest.raises(SystemStructureError) as info:
+        Simulation(ssp).close()
+    assert str(info.value).startswith(f"{ssp}: SystemStructure.ssd: malformed XML: "), str(info.value)
+
+
 def test_input_connected_twice_or_not_at_all(tmp_path, fmus):
     f = make(tmp_path / "a", fmus, connections=[("clock", "y", "g", "u", None), ("g", "y", "g", "u", None)])
     rejected(f, tmp_path / "a", "input g.u is connected twice (clock.y -> g.u and g.y -> g.u)")

@@ -106,7 +106,11 @@ def resolve_links(spec: SystemSpec, models: dict[str, ModelInfo]) -> list[Link]:
         if avar.causality == "output" and bvar.causality == "input":
             src, dst = ends[0], ends[1]
         elif avar.causality == "input" and bvar.causality == "output":
-            src, dst = ends[1], ends[0]
+            raise SystemStructureError(
+                f"{loc}: connection {c.label()}: reversed: it starts at the input {a}.{av} and ends at the output "
+                f"{b}.{bv}; an SSP connection runs from startElement/startConnector (an output) to "
+                f"endElement/endConnector (an input): swap start and end"
+            )
         else:
             raise SystemStructureError(
                 f"{loc}: connection {c.label()}: needs one output and one input, got "

@@ -192,8 +192,9 @@ def _read_system(path) -> SystemSpec:
     archive, folder, label = _locate(Path(path))
     source = archive if archive is not None else _folder_as_zip(folder)
     names, ssd_bytes, ssv_files = _archive_files(source, label)
-    root = _parse(ssd_bytes, label)
-    _validate(root, "ssd", label, "SystemStructureDescription")
+    ssd_label = f"{label}: {SSD_NAME}" if archive is not None else label  # the file inside the archive
+    root = _parse(ssd_bytes, ssd_label)
+    _validate(root, "ssd", ssd_label, "SystemStructureDescription")
     _check_bindings(root, names, ssv_files, label, folder)
     system = _fmpy_system(source, label)
     xml_system = root.find("ssd:System", NS)
