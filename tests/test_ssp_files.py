@@ -96,17 +96,16 @@ def test_an_edited_ssv_file_is_the_case_for_every_reader(tmp_path):
     folder = tmp_path / "sine"
     shutil.copytree(systems.case_folder("sine"), folder)
     gains = folder / "gains.ssv"
-    gains.write_text(
-        gains.read_text().replace(
-            'name="mu">\n      <ssv:Real value="1000.0"/>', 'name="mu">\n      <ssv:Real value="2500.0"/>'
-        )
-    )
+    shipped = CASES["sine"].gains.mu  # whatever ssp/sine/gains.ssv holds now (a user may have edited it)
+    old = f'name="mu">\n      <ssv:Real value="{shipped!r}"/>'
+    assert old in gains.read_text()
+    gains.write_text(gains.read_text().replace(old, f'name="mu">\n      <ssv:Real value="{2.5 * shipped!r}"/>'))
     case = load_case(folder, "sine")
-    assert case.gains.mu == 2500.0 and CASES["sine"].gains.mu == 1000.0
+    assert case.gains.mu == 2.5 * shipped and CASES["sine"].gains.mu == shipped
     assert case.origins["controller.mu"].endswith("gains.ssv")
     from vesselpf.analysis.conditions import evaluate_conditions
 
-    assert evaluate_conditions(case).mu == 2500.0
+    assert evaluate_conditions(case).mu == 2.5 * shipped
 
 
 def test_pack_case_archives(built_fmus, tmp_path):

@@ -97,8 +97,8 @@ def _resolve(system) -> tuple:
     """(path to run, case or None, label) of a built-in name, a :class:`CaseStudy` or a system path (nothing is
     built for a name that is none of them)."""
     if isinstance(system, CaseStudy):
-        path = built_case(system.name) if system.name in CASES else Path(system.source)
-        return path, system, system.name
+        builtin = system.name in CASES and system.source == CASES[system.name].source
+        return (built_case(system.name) if builtin else Path(system.source)), system, system.name
     if isinstance(system, str) and system in CASES:
         return built_case(system), CASES[system], system
     path = Path(system)

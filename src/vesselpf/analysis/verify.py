@@ -48,16 +48,18 @@ CONVERGENCE_STEPS = (0.2, 0.1, 0.05, 0.04, 0.025, 0.02, 0.01, 0.005, 0.004, 0.00
 def cosimulate(
     case: CaseStudy, step: float, stop: float, output_interval: float | None = None, engine: str = "fmu", system=None
 ):
-    """Run the co-simulation of ``case`` with ``vesselpf.runner.simulate`` (``engine="fmu"``; ``system``: an .ssp
-    to run instead of the case's current build), or with the equivalent :func:`zoh_loop` (``engine="zoh"``)."""
+    """Run the co-simulation of ``case`` (with its overrides, :meth:`CaseStudy.with_parameters`) with
+    ``vesselpf.runner.simulate`` (``engine="fmu"``; ``system``: an .ssp to run instead of the case's current
+    build), or with the equivalent :func:`zoh_loop` (``engine="zoh"``)."""
     if engine == "fmu":
         from ..runner import simulate
 
         return simulate(
-            case.name if system is None else str(system),
+            case if system is None else str(system),
             step=step,
             stop=stop,
             output_interval=case.output_interval if output_interval is None else output_interval,
+            parameters=case.overrides if system is not None else None,
         )
     if engine != "zoh":
         raise ValueError(f"engine = {engine!r}: choose 'fmu' or 'zoh'")
