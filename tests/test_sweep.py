@@ -24,7 +24,7 @@ def _doc(**grid):
             "substep": "step",
             "stop": 200.0,
             "output_interval": 1.0,
-            "figure": "current",
+            "figure": "current" if "current_speed" in grid else "none",
         },
         "grid": grid,
     }
@@ -69,6 +69,15 @@ def test_random_draws_are_reproducible_and_ranges_are_inclusive():
         ({"study": {"name": "t", "system": "sine"}}, "nothing varies"),
         ({"study": {"name": "t", "system": "sine", "stopp": 1}, "grid": {"mu": [1.0]}}, "unknown key(s) ['stopp']"),
         ({"study": {"name": "t", "system": "x.ssp", "step": 0.1, "stop": 1}, "grid": {"x0": [1.0]}}, "'plant.x0'"),
+        # the list: rejected before any run
+        (_doc(**{"ctrl.mu": [1.0]}), "parameter 'ctrl.mu': the case 'sine' has no component 'ctrl'"),
+        (_doc(mu=[1.0]) | {"study": {**_doc()["study"], "step": 0.03}}, "not a whole number of macro steps"),
+        (_doc(step=[0.04, 0.3]), "run 1 (step = 0.3): step 0.3 s, stop 200 s"),
+        (_doc(mu=[1.0]) | {"study": {**_doc()["study"], "figure": "initial_position"}}, "needs x0, y0 in [grid]"),
+        (_doc(x0=[1.0]) | {"study": {**_doc()["study"], "figure": "initial_position"}}, "needs y0 in [grid]"),
+        (_doc(mu=[1.0]) | {"study": {**_doc()["study"], "name": "../evil"}}, "name = '../evil': the name makes"),
+        (_doc(mu=[1.0]) | {"random": {"n": 2, "k1": {"uniform": [50.0, 30.0]}}}, "uniform = [50, 30]: the low end"),
+        (_doc(mu=[1.0]) | {"random": {"n": 2, "k1": {"normal": [40.0, 0.0]}}}, "standard deviation must be > 0"),
     ],
 )
 def test_bad_configuration_names_file_and_key(doc, message):
@@ -189,3 +198,40 @@ def test_initial_position_figure_is_drawn_from_a_table(tmp_path):
     ]
     dest = make_figure(cfg, rows, tmp_path / "gc.png")
     assert dest.stat().st_size > 10_000
+
+
+def test_an_fmu_parameter_that_does_not_exist_is_rejected_before_any_run(tmp_path):
+    cfg = parse_config(_doc(**{"controller.muu": [1.0]}), "study.toml")
+    with pytest.raises(ConfigError, match="study.toml: parameter 'controller.muu': the FMU of 'controller' has no"):
+        run_study(cfg, out_dir=tmp_path / "out", progress=False)
+    assert not (tmp_path / "out").exists()  # no table, no cluster started
+
+
+def test_a_second_sweep_on_the_same_table_is_refused(tmp_path):
+    from vesselpf.results_folder import FolderInUse, ResultsFolder
+
+    cfg = parse_config(_doc(mu=[1000.0]))
+    with ResultsFolder(tmp_path, lock_name=".t.lock").lock("the first sweep"), pytest.raises(FolderInUse) as info:
+        run_study(cfg, out_dir=tmp_path, progress=False)
+    assert "in use by another run" in str(info.value) and "the first sweep" in str(info.value)
+    assert not (tmp_path / "t.csv").exists()
+
+
+def test_a_study_whose_every_run_fails_exits_non_zero(client, tmp_path, monkeypatch, capsys):
+    # step 0.1 s: the plant's state is not finite within a second (a real failure)
+    doc = _doc(current_speed=[0.5, 3.0]) | {"study": {**_doc()["study"], "step": 0.1, "stop": 5.0, "figure": "none"}}
+    out = run_study(parse_config(doc), out_dir=tmp_path, client=client, progress=False)
+    assert out.all_failed and out.counts["failed"] == 2
+    import json
+
+    m = json.loads(out.manifest.read_text())
+    assert m["status"] == "failed" and "every run failed" in m["reason"]
+    assert not (tmp_path / ".t.lock").exists()
+    import vesselpf.sweep as sweep
+
+    monkeypatch.setattr(sweep, "run_study", lambda *a, **kw: out)
+    p = argparse.ArgumentParser()
+    add_sweep_parser(p.add_subparsers(dest="command"))
+    args = p.parse_args(["sweep", "currents", "--out", str(tmp_path)])
+    assert args.func(args) == 1
+    assert "every run failed" in capsys.readouterr().err

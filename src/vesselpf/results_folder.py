@@ -115,11 +115,19 @@ class ResultsFolder:
     """One results folder and its lock (see the module docstring). ``owned``: names of the files a run writes
     there besides the manifest (removed by :meth:`begin`)."""
 
-    def __init__(self, path, manifest: str = "manifest.json", owned: Iterable[str] = (), option: str = "--out"):
+    def __init__(
+        self,
+        path,
+        manifest: str = "manifest.json",
+        owned: Iterable[str] = (),
+        option: str = "--out",
+        lock_name: str = LOCK_NAME,
+    ):
         self.path = Path(path)
         self.manifest = self.path / manifest
         self.owned = tuple(owned)
         self.option = option
+        self.lock_name = lock_name
         self.notes: list[str] = []
         self.run_info: dict = {}
         self._locked = False
@@ -130,7 +138,7 @@ class ResultsFolder:
     # -- the lock ---------------------------------------------------------------------------------------------------
     @property
     def lock_file(self) -> Path:
-        return self.path / LOCK_NAME
+        return self.path / self.lock_name
 
     def lock(self, command: str = "") -> ResultsFolder:
         """Create the folder if needed and take its lock; :class:`FolderError` / :class:`FolderInUse` if not."""
@@ -156,7 +164,7 @@ class ResultsFolder:
 
     def _try_lock(self, info: dict) -> bool:
         """Create the lock file with ``info`` in one step (hard link of a complete temporary file)."""
-        tmp = self.path / f"{LOCK_NAME}.{os.getpid()}.tmp"
+        tmp = self.path / f"{self.lock_name}.{os.getpid()}.tmp"
         try:
             tmp.write_text(json.dumps(info) + "\n")
             try:
@@ -208,7 +216,7 @@ class ResultsFolder:
     def _reclaim(self, holder: dict | None) -> None:
         if holder is None:
             return
-        aside = self.path / f"{LOCK_NAME}.stale{os.getpid()}"
+        aside = self.path / f"{self.lock_name}.stale{os.getpid()}"
         try:
             os.replace(self.lock_file, aside)  # one process wins; the others find the lock gone or new
             aside.unlink()
@@ -242,11 +250,16 @@ class ResultsFolder:
             return None
         return doc if isinstance(doc, dict) else None
 
-    def begin(self, doc: dict) -> None:
+    def begin(self, doc: dict, clear: bool = True) -> None:
         """Mark the folder as being written (``status: running``) after removing the previous run's manifest and
         files (a process killed in between leaves no manifest: its absence marks the folder as incomplete). The
-        running manifest is padded to :data:`RESERVE` bytes, the room the final one needs on a disk that fills."""
+        running manifest is padded to :data:`RESERVE` bytes, the room the final one needs on a disk that fills.
+        ``clear=False`` (a resumable study): the previous files are kept, only the manifest is replaced."""
         old = self.previous()
+        if not clear:
+            self.run_info = {"pid": os.getpid(), "started": now_iso()}
+            self.write_manifest({**doc, "status": "running", "run": dict(self.run_info)}, RESERVE)
+            return
         if old is not None and old.get("status") == "running":
             self.notes.append(
                 f"{self.path}: the previous run (pid {old.get('run', {}).get('pid', '?')}) stopped without finishing "
@@ -289,11 +302,13 @@ class ResultsFolder:
             return False
         return True
 
-    def finish(self, doc: dict, files: Iterable[Path | str] = ()) -> Path:
-        """Write the final manifest (``doc`` with ``files``: what this run wrote, by name) atomically."""
+    def finish(self, doc: dict, files: Iterable[Path | str] = (), list_files: bool = True) -> Path:
+        """Write the final manifest (``doc`` with ``files``: what this run wrote, by name, which the next
+        :meth:`begin` removes, unless not ``list_files``) atomically."""
         doc = dict(doc)
         doc["run"] = {**self.run_info, **doc.get("run", {}), "finished": now_iso()}
-        doc["files"] = sorted({Path(str(f)).name for f in files})
+        if list_files:
+            doc["files"] = sorted({Path(str(f)).name for f in files})
         return self.write_manifest(doc)
 
 

@@ -27,7 +27,10 @@ __all__ = [
 
 
 def sweep_command(args) -> int:
-    """``vesselpf sweep CONFIG``: 0 if the study finished (failed runs are rows, not errors), 130 if interrupted."""
+    """``vesselpf sweep CONFIG``: 0 if the study finished with at least one run that did not fail (failed runs are
+    rows, not errors), 1 if every run failed or the cluster lost its workers, 2 on a bad study or a folder in use,
+    130 if interrupted."""
+    from ..results_folder import FolderError
     from .table import TableError
 
     try:
@@ -44,8 +47,9 @@ def sweep_command(args) -> int:
             progress=not args.quiet,
             retry_failed=args.retry_failed,
             figure=not args.no_figure,
+            worker_timeout=args.worker_timeout,
         )
-    except (ConfigError, TableError) as exc:
+    except (ConfigError, TableError, FolderError) as exc:
         print(f"vesselpf sweep: {exc}", file=sys.stderr)
         return 2
     counts = ", ".join(f"{n} {s}" for s, n in outcome.counts.items() if n)
@@ -59,6 +63,12 @@ def sweep_command(args) -> int:
     if outcome.interrupted:
         print("interrupted: the finished runs are in the table; run the same command again to resume", file=sys.stderr)
         return 130
+    if outcome.stopped:
+        print(f"vesselpf sweep: {outcome.stopped}", file=sys.stderr)
+        return 1
+    if outcome.all_failed:
+        print("vesselpf sweep: every run failed; see the status and error columns of the table", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -82,6 +92,12 @@ def add_sweep_parser(subparsers):
     s.add_argument("--no-figure", action="store_true", help="do not draw the figure")
     s.add_argument("--list", action="store_true", help="print the runs of the study and exit")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument(
+        "--worker-timeout",
+        type=float,
+        default=60.0,
+        help="seconds to wait with runs pending and no Dask worker before stopping (default 60)",
+    )
     s.set_defaults(func=sweep_command)
     return s
 

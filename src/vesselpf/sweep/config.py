@@ -12,6 +12,7 @@ import itertools
 import json
 import math
 import random
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -164,6 +165,12 @@ def resolve(values: dict[str, float], case: CaseStudy | None, source: str = "<st
     params: dict[str, float] = {}
     for name, v in values.items():
         if "." in name:
+            comp = name.partition(".")[0]
+            if case is not None and comp not in case.values:
+                raise ConfigError(
+                    f"{source}: parameter {name!r}: the case {case.name!r} has no component {comp!r} "
+                    f"(components: {', '.join(case.values)})"
+                )
             params[name] = float(v)
         elif name in _CONTROLLER:
             params[f"controller.{name}"] = float(v)
@@ -233,8 +240,39 @@ def _number(source: str, where: str, value, positive=True) -> float:
     return float(value)
 
 
+#: a study name becomes file names (``<out>/<name>.csv``): letters, digits, '.', '_' and '-', not starting with '.'
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9._-]*")
+#: study-level names each figure needs among the varied parameters
+FIGURE_AXES = {"initial_position": ("x0", "y0"), "current": ("current_speed",), "none": ()}
+
+
 def parse_config(doc: dict, source: str = "<dict>") -> StudyConfig:
-    """A :class:`StudyConfig` from the TOML document ``doc``; every error names ``source`` and the key."""
+    """A :class:`StudyConfig` from the TOML document ``doc``; every error names ``source`` and the key. Every run is
+    resolved and checked here (names, steps, figure axes), so that a bad study fails before any run starts;
+    :func:`check_against_fmus` checks the raw FMU parameter names against the built FMUs."""
+    st = _study_table(doc, source)
+    system, case = _system(st["system"], source)
+    exp = _experiment(st, case, source)
+    settings = _settings(st, source)
+    grid = {k: _values(source, k, v) for k, v in (doc.get("grid") or {}).items()}
+    fixed = {k: _number(source, f"[fixed] {k}", v, positive=False) for k, v in (doc.get("fixed") or {}).items()}
+    n, seed, rnd = _random(doc.get("random") or {}, source)
+    cfg = StudyConfig(st["name"], system, *exp.values(), *settings, fixed, grid, n, seed, rnd, source)
+    if not cfg.grid and not cfg.random:
+        raise ConfigError(f"{source}: nothing varies: give a [grid] and/or [random] table")
+    missing = [a for a in FIGURE_AXES[cfg.figure] if a not in cfg.parameter_names()]
+    if missing:
+        raise ConfigError(
+            f"{source}: [study] figure = {cfg.figure!r} needs {', '.join(missing)} in [grid] or [random] "
+            f"(varied: {', '.join(cfg.parameter_names())}); set figure = 'none' or vary them"
+        )
+    for spec in cfg.runs():  # every run resolved now: a bad name or value fails before any run starts
+        _check_experiment(spec, source)
+    return cfg
+
+
+def _study_table(doc: dict, source: str) -> dict:
+    """The [study] table, its keys and its name checked."""
     unknown = set(doc) - {"study", "fixed", "grid", "random"}
     if unknown:
         raise ConfigError(f"{source}: unknown table(s) {sorted(unknown)}; expected [study], [fixed], [grid], [random]")
@@ -247,20 +285,38 @@ def parse_config(doc: dict, source: str = "<dict>") -> StudyConfig:
     for k in ("name", "system"):
         if not isinstance(st.get(k), str) or not st[k]:
             raise ConfigError(f"{source}: [study] {k} must be a non-empty string")
-    system = st["system"]
+    if not NAME_PATTERN.fullmatch(st["name"]):
+        raise ConfigError(
+            f"{source}: [study] name = {st['name']!r}: the name makes the table's file name; use letters, digits, "
+            f"'.', '_' and '-' only (no '/', no leading '.')"
+        )
+    return st
+
+
+def _system(system: str, source: str) -> tuple[str, CaseStudy | None]:
+    """(system as runs give it, its built-in case or None): a path relative to the study file."""
     case = CASES.get(system)
     if case is None:
         p = Path(system)
         if not p.is_absolute():
             p = (Path(source).parent / p) if Path(source).exists() else p
         system = str(p)
+    return system, case
+
+
+def _experiment(st: dict, case: CaseStudy | None, source: str) -> dict[str, float]:
     defaults = (case.step, case.stop_time, case.output_interval) if case else (None, None, None)
-    exp = {}
+    exp: dict[str, float] = {}
     for k, d in zip(("step", "stop", "output_interval"), defaults):
         v = st.get(k, d if k != "output_interval" or case else exp["step"])
         if v is None:
             raise ConfigError(f"{source}: [study] {k} is required for a system that is not a built-in case")
         exp[k] = _number(source, f"[study] {k}", v)
+    return exp
+
+
+def _settings(st: dict, source: str) -> tuple:
+    """(settle_tolerance, timeout, substep, isolation, figure) of the [study] table."""
     tol = _number(source, "[study] settle_tolerance", st.get("settle_tolerance", 1.0))
     timeout = st.get("timeout", 1800.0)
     timeout = None if timeout in (0, None) else _number(source, "[study] timeout", timeout)
@@ -273,11 +329,12 @@ def parse_config(doc: dict, source: str = "<dict>") -> StudyConfig:
     figure = st.get("figure", "none")
     if figure not in FIGURES:
         raise ConfigError(f"{source}: [study] figure = {figure!r}: expected one of {FIGURES}")
-    fixed = {}
-    for k, v in (doc.get("fixed") or {}).items():
-        fixed[k] = _number(source, f"[fixed] {k}", v, positive=False)
-    grid = {k: _values(source, k, v) for k, v in (doc.get("grid") or {}).items()}
-    rnd_doc = dict(doc.get("random") or {})
+    return tol, timeout, substep, isolation, figure
+
+
+def _random(table: dict, source: str) -> tuple[int, int, dict[str, tuple]]:
+    """(n, seed, name -> (kind, a, b)) of the [random] table; a uniform range must be ordered, a normal sd > 0."""
+    rnd_doc = dict(table)
     n = rnd_doc.pop("n", 0)
     seed = rnd_doc.pop("seed", 0)
     rnd = {}
@@ -287,31 +344,48 @@ def parse_config(doc: dict, source: str = "<dict>") -> StudyConfig:
         kind, ab = next(iter(spec.items()))
         if not (isinstance(ab, list) and len(ab) == 2):
             raise ConfigError(f"{source}: [random] {k}: {kind} needs two numbers")
-        rnd[k] = (kind, _number(source, f"[random] {k}", ab[0], False), _number(source, f"[random] {k}", ab[1], False))
-    if rnd and not (isinstance(n, int) and n >= 1):
+        a, b = (_number(source, f"[random] {k}", x, False) for x in ab)
+        if kind == "uniform" and not a < b:
+            raise ConfigError(f"{source}: [random] {k}: uniform = [{a:g}, {b:g}]: the low end must be below the high")
+        if kind == "normal" and not b > 0:
+            raise ConfigError(f"{source}: [random] {k}: normal = [{a:g}, {b:g}]: the standard deviation must be > 0")
+        rnd[k] = (kind, a, b)
+    if rnd and not (isinstance(n, int) and not isinstance(n, bool) and n >= 1):
         raise ConfigError(f"{source}: [random] n = {n!r} must be a positive integer when draws are given")
-    cfg = StudyConfig(
-        st["name"],
-        system,
-        exp["step"],
-        exp["stop"],
-        exp["output_interval"],
-        tol,
-        timeout,
-        substep,
-        isolation,
-        figure,
-        fixed,
-        grid,
-        int(n) if rnd else 0,
-        int(seed),
-        rnd,
-        source,
-    )
-    if not cfg.grid and not cfg.random:
-        raise ConfigError(f"{source}: nothing varies: give a [grid] and/or [random] table")
-    cfg.runs()  # resolve every run now, so that a bad name or value fails before any run starts
-    return cfg
+    return (int(n) if rnd else 0), int(seed), rnd
+
+
+def _check_experiment(spec: RunSpec, source: str) -> None:
+    """The master would take this run's step, stop and output interval (whole numbers of steps)."""
+    from ..master.simulation import Experiment
+
+    try:
+        Experiment.check(0.0, spec.step, spec.stop, spec.output_interval, spec.timeout)
+    except ValueError as exc:
+        raise ConfigError(
+            f"{source}: run {spec.run_id} ({', '.join(f'{k} = {v:g}' for k, v in spec.values.items())}): step "
+            f"{spec.step:g} s, stop {spec.stop:g} s, output_interval {spec.output_interval:g} s: {exc}"
+        ) from None
+
+
+def check_against_fmus(cfg: StudyConfig, model_descriptions: dict[str, object]) -> None:
+    """Every '<component>.<variable>' a run sets is a parameter of that component's FMU (``model_descriptions``:
+    component -> fmpy ModelDescription); ConfigError naming the study file, the name and the choices."""
+    for spec in cfg.runs():
+        for key in spec.parameters:
+            comp, _, var = key.partition(".")
+            md = model_descriptions.get(comp)
+            if md is None:
+                raise ConfigError(
+                    f"{cfg.source}: parameter {key!r}: no component {comp!r} in {cfg.system} "
+                    f"(components: {', '.join(model_descriptions)})"
+                )
+            settable = {v.name for v in md.modelVariables if v.causality in ("parameter", "input")}
+            if var not in settable:
+                raise ConfigError(
+                    f"{cfg.source}: parameter {key!r}: the FMU of {comp!r} has no parameter {var!r}"
+                    + (f" (parameters: {', '.join(sorted(settable))})" if len(settable) < 40 else "")
+                )
 
 
 def studies_dir() -> Path:
