@@ -275,10 +275,11 @@ class VesselFmu(Fmi2Slave):
             return str(exc)
         return f"internal error {type(exc).__name__}: {exc}"
 
-    def _largest_values(self, n: int = 3) -> str:
-        """``" at x = 1e+300, ..."``: the inputs and parameters of largest magnitude (above 1e6 only)."""
+    def _largest_values(self, n: int = 3, above: float = 1e100) -> str:
+        """``" at x = 1e+300, ..."``: the inputs and parameters of largest magnitude, those above ``above`` only
+        (squared, they overflow a float: the likely cause)."""
         big = sorted(
-            ((abs(float(v)), k) for k, v in self._values.items() if isinstance(v, (int, float)) and abs(v) > 1e6),
+            ((abs(float(v)), k) for k, v in self._values.items() if isinstance(v, (int, float)) and abs(v) > above),
             reverse=True,
         )[:n]
         return " at " + ", ".join(f"{k} = {self._values[k]!r}" for _, k in big) if big else ""
