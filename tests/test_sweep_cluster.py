@@ -62,14 +62,14 @@ def test_losing_the_only_worker_stops_the_sweep_with_a_message(tmp_path, capsys)
                 "system": "sine",
                 "step": 0.04,
                 "substep": "step",
-                "stop": 400.0,
+                "stop": 1600.0,
                 "output_interval": 4.0,
                 "figure": "none",
                 "isolation": "worker",
             },
             "grid": {"mu": [1000.0, 1100.0, 1200.0]},
         }
-        killer = threading.Timer(8.0, _kill, [worker])  # the worker holds a run by then
+        killer = threading.Timer(6.0, _kill, [worker])  # the worker holds a run by then
         killer.start()
         t0 = time.perf_counter()
         out = run_study(

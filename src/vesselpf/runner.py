@@ -365,8 +365,9 @@ class StopSignals:
         if not self.raising:
             return
         interrupt = signal.getsignal(signal.SIGINT)
-        if callable(interrupt):
-            interrupt(signal.SIGINT, frame)  # whatever Ctrl-C does now (the master may defer it)
+        if callable(interrupt):  # whatever Ctrl-C does now: Python's default raises, a master's handler may defer it
+            interrupt(signal.SIGINT, frame)
+            return
         raise KeyboardInterrupt
 
     @property
@@ -463,7 +464,7 @@ def _figures(result: Result | None, plan: RunPlan, args, warnings: dict) -> list
 
         why = describe_os_error(exc) if isinstance(exc, OSError) else "interrupted"
         warnings["figures"] = f"the figures were not all written: {why}"
-        return sorted(p for p in plan.out.glob("*.png"))
+        return [plan.out / n for n in owned_files() if n.endswith(".png") and (plan.out / n).exists()]
 
 
 def _conclude(plan: RunPlan, args, outcome, warnings: dict, stop: StopSignals) -> tuple[dict, list[Path], int]:
@@ -498,6 +499,12 @@ def _conclude(plan: RunPlan, args, outcome, warnings: dict, stop: StopSignals) -
     return doc, files, code
 
 
+def _command_line(args) -> str:
+    """``vesselpf run ...`` as given (for the lock file)."""
+    opts = [(f"--{k.replace('_', '-')}", getattr(args, k, None)) for k in ("step", "stop", "output_interval", "out")]
+    return " ".join(["vesselpf run", str(args.system), *(f"{o} {v}" for o, v in opts if v is not None)])
+
+
 def run_command(args) -> int:
     """``vesselpf run``: check the arguments, lock and clear the results folder, simulate, write results.csv and
     the figures, then the manifest (last, atomically, with the status and its reason). Exit code: 0 complete, 1
@@ -512,7 +519,7 @@ def run_command(args) -> int:
         return 2
     folder = ResultsFolder(plan.out, MANIFEST_NAME, owned_files())
     try:
-        folder.lock(command="vesselpf run " + " ".join(sys.argv[2:] if len(sys.argv) > 2 else [plan.label]))
+        folder.lock(command=_command_line(args))
         folder.begin({"system": plan.label, "versions": versions()})
     except FolderError as exc:
         folder.unlock()
