@@ -121,6 +121,29 @@ def test_a_failing_rerun_leaves_none_of_the_old_results(tmp_path, faulty_fmus):
     assert m["files"] == ["results.csv"] and m["run"]["pid"] == os.getpid()
 
 
+def test_a_folder_without_our_manifest_loses_nothing(tmp_path, faulty_fmus):
+    folder = system(tmp_path / "s", faulty_fmus, "sleeper", {})
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "current.png").write_bytes(b"a user's own picture")
+    assert run_command(args_for(folder, out)) == 0
+    assert (out / "current.png").read_bytes() == b"a user's own picture"
+    assert manifest(out)["files"] == ["results.csv"]
+
+
+def test_what_a_killed_run_left_is_removed_by_the_next(tmp_path, faulty_fmus, capsys):
+    folder = system(tmp_path / "s", faulty_fmus, "sleeper", {})
+    out = tmp_path / "out"
+    out.mkdir()
+    pid = dead_pid()
+    killed = {"system": "x", "status": "running", "run": {"pid": pid}, "files": ["path.png", "results.csv"]}
+    (out / "manifest.json").write_text(json.dumps(killed))
+    (out / "path.png").write_bytes(b"half a figure")
+    assert run_command(args_for(folder, out)) == 0
+    assert f"the previous run (pid {pid}) stopped without finishing (killed?)" in capsys.readouterr().err
+    assert not (out / "path.png").exists() and manifest(out)["status"] == "complete"
+
+
 def test_sigterm_during_a_rerun_is_reported_and_the_folder_is_consistent(tmp_path, faulty_fmus, capsys):
     """The issue's reproduction: SIGTERM while rerunning into a used folder left the old 'complete: true, rows 201'
     manifest beside the new CSV. Also: a second run on the same folder meanwhile is refused."""

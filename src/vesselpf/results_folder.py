@@ -6,10 +6,10 @@ The protocol of ``vesselpf run`` and ``vesselpf sweep`` (docs/reliability.md, "R
    start time, command) is created atomically (a hard link of a finished temporary file, so the lock is never
    seen half written). A lock of a process on this host that no longer exists is stale: it is reclaimed and
    :attr:`ResultsFolder.notes` says so. A live lock is a :class:`FolderInUse` error naming the pid.
-2. :meth:`ResultsFolder.begin`: the previous manifest and the files the previous run wrote (those its manifest
-   lists, and the standard names) are removed, then a manifest saying ``status: "running"`` (pid, start time) is
-   written, before anything new is. A run killed from then on leaves a manifest that says ``running``, never an
-   old ``complete: true``. The running manifest reserves room on the disk for the final one.
+2. :meth:`ResultsFolder.begin`: the previous manifest is replaced (atomically) by one saying ``status: "running"``
+   (pid, start time), then the files the previous run wrote (those its manifest lists) are removed, before
+   anything new is written. A run killed from then on leaves a manifest that says ``running``, never an old
+   ``complete: true``. The running manifest reserves room on the disk for the final one.
 3. :meth:`ResultsFolder.finish`: the manifest is the last thing written, atomically (temporary file, fsync,
    ``os.replace``), with ``status`` and the reason; on a full disk it is written over the reserved room.
 4. :meth:`ResultsFolder.unlock`: the lock file is removed.
@@ -251,23 +251,40 @@ class ResultsFolder:
         return doc if isinstance(doc, dict) else None
 
     def begin(self, doc: dict, clear: bool = True) -> None:
-        """Mark the folder as being written (``status: running``) after removing the previous run's manifest and
-        files (a process killed in between leaves no manifest: its absence marks the folder as incomplete). The
-        running manifest is padded to :data:`RESERVE` bytes, the room the final one needs on a disk that fills.
-        ``clear=False`` (a resumable study): the previous files are kept, only the manifest is replaced."""
+        """Mark the folder as being written (``status: running``), then remove the previous run's files.
+
+        The running manifest replaces the old one atomically and lists in ``files`` what is still to be removed, so
+        a process killed at any point leaves a manifest that says ``running`` (and the next run finishes the
+        clearing; it lists the files this run may write, ``owned``, too). Only files a vesselpf run wrote are
+        removed: those the previous manifest lists, or the standard names (``owned``) if it is a manifest of ours
+        without a list; a folder without our manifest loses nothing.
+        The running manifest is padded to :data:`RESERVE` bytes, the room the final one needs on a disk that
+        fills. ``clear=False`` (a resumable study): the previous files are kept, only the manifest is replaced."""
         old = self.previous()
+        self.run_info = {"pid": os.getpid(), "started": now_iso()}
+        running = {**doc, "status": "running", "complete": False, "run": dict(self.run_info)}
         if not clear:
-            self.run_info = {"pid": os.getpid(), "started": now_iso()}
-            self.write_manifest({**doc, "status": "running", "run": dict(self.run_info)}, RESERVE)
+            self.write_manifest(running, RESERVE)
             return
         if old is not None and old.get("status") == "running":
             self.notes.append(
                 f"{self.path}: the previous run (pid {old.get('run', {}).get('pid', '?')}) stopped without finishing "
                 f"(killed?); its results are removed"
             )
-        names = {self.manifest.name} | set(self.owned) | set((old or {}).get("files", []))
-        for name in [self.manifest.name, *sorted(names - {self.manifest.name})]:
-            p = self.path / Path(str(name)).name  # only plain names inside the folder
+        ours = old is not None and ("system" in old or "study" in old or "status" in old)
+        names = sorted({Path(str(n)).name for n in (old.get("files", self.owned) if ours else ())})
+        names = [n for n in names if n not in (self.manifest.name, self.lock_name)]
+        may_write = sorted(set(names) | set(self.owned))  # what a killed run may leave: the next run removes it
+        try:
+            self.write_manifest({**running, "files": may_write}, RESERVE)
+        except FolderError:  # no room even for the manifest: free the old results first, then try once more
+            self._remove(names)
+            self.write_manifest({**running, "files": may_write}, RESERVE)
+        self._remove(names)
+
+    def _remove(self, names: Iterable[str]) -> None:
+        for name in names:
+            p = self.path / name  # plain names inside the folder only
             try:
                 if p.is_file() or p.is_symlink():
                     p.unlink()
@@ -275,8 +292,6 @@ class ResultsFolder:
                 pass
             except OSError as exc:
                 raise FolderError(f"{p}: cannot remove the previous result: {describe_os_error(exc)}") from None
-        self.run_info = {"pid": os.getpid(), "started": now_iso()}
-        self.write_manifest({**doc, "status": "running", "complete": False, "run": dict(self.run_info)}, RESERVE)
 
     def write_manifest(self, doc: dict, pad: int = 0) -> Path:
         """Write the manifest atomically (padded with blanks to ``pad`` bytes); on a full disk, over the reserved
