@@ -24,20 +24,22 @@ def test_a_step_beyond_the_work_bound_is_refused_at_once(built_fmus, open_fmu, k
     assert fmu.step(0.02) == 0  # the instance goes on with a sensible step
 
 
-def test_another_fmus_state_is_refused_and_the_instance_keeps_its_own(built_fmus, open_fmu):
-    plant = open_fmu(built_fmus["plant"], "plant")
-    plant.initialize(m11=1.0e7)
-    blob = plant.fmu.serializeFMUstate(plant.fmu.getFMUstate())
+def test_a_state_of_another_format_is_refused(built_fmus, open_fmu):
+    """A state names its FMU and its format (another FMU's state: tests/test_pythonfmu_quirks.py)."""
+    import json
+
+    from fmpy.fmi1 import FMICallException
+
+    from vesselpf.fmu.shell import STATE_FORMAT
+
     ctl = open_fmu(built_fmus["controller"], "controller")
     ctl.initialize()
-    m11 = ctl.get("m11")
-    own = ctl.fmu.getFMUstate()
-    ctl.fmu.setFMUstate(ctl.fmu.deSerializeFMUstate(blob))  # fmi2OK: pythonfmu 0.7.0 ignores the refusal
-    (msg,) = ctl.errors()
-    assert "fmi2SetFMUstate refused: it is a state of VesselPlant, not of GuidanceController" in msg
-    assert ctl.get("m11") == m11 != [1.0e7]  # nothing was taken from the plant's state
-    assert ctl.step(0.02) == 2  # and it will not step on as if restored
-    ctl.fmu.setFMUstate(own)
-    assert ctl.step(0.02) == 0
-    ctl.fmu.setFMUstate(ctl.fmu.deSerializeFMUstate(b"not json"))
-    assert "the serialized bytes are not an FMU state (JSONDecodeError" in ctl.errors()[-1]
+    doc = json.loads(ctl.fmu.serializeFMUstate(ctl.fmu.getFMUstate()))
+    assert (doc["fmu"], doc["format"]) == ("GuidanceController", STATE_FORMAT)
+    doc["format"] = STATE_FORMAT + 1
+    with pytest.raises(FMICallException) as info:
+        ctl.fmu.setFMUstate(ctl.fmu.deSerializeFMUstate(json.dumps(doc).encode()))
+    assert info.value.status == 4  # fmi2Fatal: the one non-OK status pythonfmu 0.7.0 lets Python give
+    refused = f"a state of format {STATE_FORMAT + 1}, not this GuidanceController's format {STATE_FORMAT}"
+    assert any(refused in m for m in ctl.errors()), ctl.errors()
+    assert ctl.step(0.02) == 0  # unchanged and usable

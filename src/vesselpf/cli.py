@@ -87,6 +87,10 @@ def parser() -> argparse.ArgumentParser:
 
     add_swap_parser(sub)
 
+    from .hulls.identify import add_identify_parser
+
+    add_identify_parser(sub)
+
     from .sweep import add_sweep_parser
 
     add_sweep_parser(sub)
@@ -99,10 +103,8 @@ def main(argv=None) -> int:
 
 
 def console_main() -> None:
-    """The ``vesselpf`` command: :func:`main`, then leave (``pythonfmu_quirks.exit_without_teardown``)."""
-    from .fmu.pythonfmu_quirks import exit_without_teardown
-
-    exit_without_teardown(main())
+    """The ``vesselpf`` command."""
+    sys.exit(main())
 
 
 if __name__ == "__main__":

@@ -304,6 +304,38 @@ def manifest(
 EXIT_CODES = {"complete": 0, "failed": 1, "timeout": 1, "interrupted": 130, "terminated": 143}
 
 
+def motion_columns(system) -> dict[str, tuple[str, float, float]]:
+    """'plant.x' ... -> (recorded column, factor, offset) of what feeds the controller's measured motion, for a
+    system whose plant is not ours (``vesselpf swap-hull``); empty if the controller is fed by our plant's outputs."""
+    from .master.ssd import read_system
+    from .model.plant import STATE
+
+    spec = read_system(system)
+    out = {}
+    for c in spec.connections:
+        if c.end_element == "controller" and c.end_connector in STATE:
+            source = f"{c.start_element}.{c.start_connector}"
+            if (source, c.factor, c.offset) != (f"plant.{c.end_connector}", 1.0, 0.0):
+                out[f"plant.{c.end_connector}"] = (source, c.factor, c.offset)
+    return out
+
+
+def case_of_system(path) -> CaseStudy | None:
+    """The :class:`CaseStudy` of a system file that is a case study (it has a controller with hull matrices and
+    gains, e.g. a ``swap-hull`` system), else None."""
+    from .cases import load_case
+    from .model.hull import MATRIX_ENTRIES
+
+    try:
+        case = load_case(path)
+        if all(n in case.values.get("controller", {}) for n in MATRIX_ENTRIES):
+            case.gains  # noqa: B018 - every gain present
+            return case
+    except (KeyError, ValueError, SystemStructureError):
+        pass
+    return None
+
+
 def owned_files() -> list[str]:
     """The files ``vesselpf run`` writes into its folder besides the manifest: removed before a rerun writes."""
     from .analysis.plots import FIGURES
@@ -392,6 +424,9 @@ class RunPlan:
     case: CaseStudy | None
     path: Path | None
     out: Path
+    #: the case whose conditions are checked and drawn: the built-in one, or that of a case-study system file
+    #: (``case_of_system``: a swap-hull system)
+    analysed: CaseStudy | None = None
 
 
 def plan_run(args) -> RunPlan:
@@ -458,7 +493,8 @@ def _figures(result: Result | None, plan: RunPlan, args, warnings: dict) -> list
     from .analysis.plots import make_figures
 
     try:
-        return make_figures(result, plan.out, plan.case)
+        motion = motion_columns(plan.path) if plan.case is None else {}
+        return make_figures(result, plan.out, plan.analysed, motion=motion)
     except (OSError, KeyboardInterrupt) as exc:
         from .results_folder import describe_os_error
 
@@ -528,8 +564,9 @@ def run_command(args) -> int:
     with folder, StopSignals() as stop:
         print_notes(folder)
         warnings: dict[str, str] = {}
-        if plan.case is not None:  # the paper's assumptions for the case's own parameters, before the run
-            warnings.update(assumption_warnings(plan.case))
+        plan.analysed = plan.case if plan.case is not None else case_of_system(plan.path)
+        if plan.analysed is not None:  # the paper's assumptions for the case's own parameters (its controller's hull)
+            warnings.update(assumption_warnings(plan.analysed))
             for name, msg in warnings.items():
                 print(f"warning [{name}]: {msg}", file=sys.stderr)
         outcome = _simulate_for(plan, args, stop)

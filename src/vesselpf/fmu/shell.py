@@ -13,11 +13,13 @@ in an FMU state, and turns every Python exception into ``fmi2Fatal`` with the ex
   its value), the outputs keep their last good values, and every following ``doStep`` returns ``fmi2Discard`` until
   the cause is gone (a bad parameter stays: the instance never steps).
 - ``_get_fmu_state``/``_set_fmu_state`` save every input and parameter value plus the attributes a shell lists in
-  ``internal_state`` (states, latches, cached outputs), so restoring reproduces the run exactly. A state carries
-  its FMU's model identifier and :data:`STATE_FORMAT`; a state of another FMU (or format, or set of variables) is
-  refused: an error is logged naming both, the instance keeps its current state, and every ``doStep`` returns
-  ``fmi2Discard`` until a valid state is set (pythonfmu 0.7.0 ignores ``_set_fmu_state``'s result, so
-  fmi2SetFMUstate itself returns fmi2OK; raising would make it fmi2Fatal, the instance unusable).
+  ``internal_state`` (states, latches, cached outputs), so restoring reproduces the run exactly. A state is tagged
+  with its FMU's class and :data:`STATE_FORMAT`; a state of another FMU (or format, or set of variables) is refused
+  before anything is changed -- by an exception, so fmi2SetFMUstate returns fmi2Fatal: pythonfmu 0.7.0 has no
+  other non-OK status for it (its return value is ignored).
+- pythonfmu 0.7.0's C++ layer mishandles references (:mod:`vesselpf.fmu.pythonfmu_quirks`): every callback is
+  guarded so an exception that still leaves one (KeyboardInterrupt, a bug) cannot free the slave under the C++ side,
+  and the constructor's ``sys.path`` entry is removed again.
 - Work bound: a ``doStep`` whose RK4 substeps would exceed ``vesselpf.model.integrate.MAX_SUBSTEPS`` is refused
   (fmi2Discard, logged) before any work, so ``doStep`` always returns in bounded time.
 """
@@ -34,6 +36,7 @@ from pythonfmu.enums import Fmi2Status
 
 from .. import __version__
 from ..model.hull import MATRIX_ENTRIES, Vessel
+from .pythonfmu_quirks import drop_resources_path, guard_callbacks, mark_instantiated
 
 #: SI base-unit exponents of every unit the FMUs use (FMI 2.0 ``BaseUnit``: kg, m, s, rad)
 UNITS: dict[str, dict[str, int]] = {
@@ -89,8 +92,14 @@ class VesselFmu(Fmi2Slave):
     #: tuples of floats, or dicts name -> float
     internal_state: tuple[str, ...] = ()
 
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        guard_callbacks(cls)
+
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        if mark_instantiated(self, kwargs):  # created by the FMU binary (not by pythonfmu's builder)
+            drop_resources_path(self.resources)
         self._values: dict[str, float] = {}
         self._units: dict[str, str] = {}
         self._inputs: list[str] = []
@@ -103,7 +112,6 @@ class VesselFmu(Fmi2Slave):
         self._last_out: dict[str, float] = {}  # last good value of each output (0 before the first one)
         self._in_init = True  # until exitInitializationMode: outputs follow the values set so far
         self._configured = False  # configure() ran on the current parameters and inputs
-        self._state_error: str | None = None  # the last fmi2SetFMUstate was refused: never step until a good one
 
     # -- declaring variables ------------------------------------------------------------------------------------
     def _store(self, name: str, unit: str) -> None:
@@ -243,8 +251,6 @@ class VesselFmu(Fmi2Slave):
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self._config_error is not None:
             return self.fail("configuration", self._config_error)
-        if self._state_error is not None:
-            return self.fail("state", self._state_error)
         try:
             # every shell steps only finite inputs over a positive step
             message = self.check_inputs()
@@ -318,41 +324,36 @@ class VesselFmu(Fmi2Slave):
         }
 
     def _foreign_state(self, state) -> str | None:
-        """Why ``state`` is not a state of this FMU, or None if it is."""
-        mine = type(self).__name__
-        if not isinstance(state, dict):
-            return f"it is not an FMU state ({type(state).__name__})"
-        if "invalid" in state:
-            return f"the serialized bytes are not an FMU state ({state['invalid']})"
+        """Why ``state`` is not a state of this FMU (None if it is)."""
+        if not isinstance(state, dict) or "invalid" in state:
+            return f"not an FMU state ({state.get('invalid') if isinstance(state, dict) else type(state).__name__})"
         owner = state.get("fmu")
-        if owner != mine:
-            return f"it is a state of {owner or 'an unknown FMU'}, not of {mine}"
+        if owner != type(self).__name__:
+            return f"a state of {owner or 'an unknown FMU'}, not of {type(self).__name__}"
         if state.get("format") != STATE_FORMAT:
-            return f"its format {state.get('format')!r} is not this {mine}'s format {STATE_FORMAT}"
-        if (
-            set(state.get("values", ())) != set(self._values)
-            or set(state.get("internal", ())) != set(self.internal_state)
-            or set(state.get("last_out", ())) != set(self._last_out)
-        ):
-            return f"it has other variables than this {mine} (another version of the FMU?)"
-        return None
+            return f"a state of format {state.get('format')!r}, not this {owner}'s format {STATE_FORMAT}"
+        same = (
+            set(state.get("values", ())) == set(self._values)
+            and set(state.get("internal", ())) == set(self.internal_state)
+            and set(state.get("last_out", ())) == set(self._last_out)
+        )
+        return None if same else f"a state of {owner} with other variables than this {type(self).__name__}"
 
     @staticmethod
     def _fmu_state_from_bytes(state: bytes):
-        """The deserialized state; bytes that are not one give a state :meth:`_set_fmu_state` refuses (an exception
-        here would be fmi2Fatal)."""
+        """Deserialized state; bytes that are no JSON give a state :meth:`_set_fmu_state` refuses (raising here, in a
+        method pythonfmu calls on the class, could not be compensated)."""
         try:
             return Fmi2Slave._fmu_state_from_bytes(state)
         except Exception as exc:
-            return {"fmu": None, "invalid": f"{type(exc).__name__}: {exc}"}
+            return {"invalid": f"{type(exc).__name__}: {exc}"}
 
     def _set_fmu_state(self, state):
         why = self._foreign_state(state)
-        if why is not None:  # refused without raising (an exception would be fmi2Fatal): logged, state kept
-            self._state_error = f"fmi2SetFMUstate refused: {why}; the instance keeps its state and will not step"
-            self._failure_key = None
-            return self.fail("state", self._state_error)
-        self._state_error = None
+        if why is not None:
+            message = f"fmi2SetFMUstate refused: {why}; the instance is unchanged"
+            self.log(message, Fmi2Status.error)
+            raise ValueError(message)
         for name, value in state["values"].items():
             self._values[name] = value
         for attr, value in state["internal"].items():
