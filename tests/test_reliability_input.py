@@ -221,6 +221,25 @@ def test_connection_needs_an_output_and_an_input(tmp_path, fmus):
     )
 
 
+def test_a_reversed_connection_is_rejected(tmp_path, fmus):
+    """Was accepted silently (oriented output -> input by the master): SSP connections run start -> end."""
+    f = make(tmp_path / "s", fmus, connections=[("g", "u", "clock", "y", None)])
+    rejected(f, tmp_path, "connection g.u -> clock.y: reversed: it starts at the input g.u", "swap start and end")
+
+
+def test_a_truncated_ssd_inside_an_archive_names_the_file(tmp_path, fmus):
+    folder = make(tmp_path / "s", fmus)
+    data = ssd(folder).read_bytes()
+    ssp = tmp_path / "sys.ssp"
+    with zipfile.ZipFile(ssp, "w") as zf:
+        zf.writestr("SystemStructure.ssd", data[: len(data) // 2])
+        for p in (folder / "resources").iterdir():
+            zf.write(p, f"resources/{p.name}")
+    with pytest.raises(SystemStructureError) as info:
+        Simulation(ssp).close()
+    assert str(info.value).startswith(f"{ssp}: SystemStructure.ssd: malformed XML: "), str(info.value)
+
+
 def test_input_connected_twice_or_not_at_all(tmp_path, fmus):
     f = make(tmp_path / "a", fmus, connections=[("clock", "y", "g", "u", None), ("g", "y", "g", "u", None)])
     rejected(f, tmp_path / "a", "input g.u is connected twice (clock.y -> g.u and g.y -> g.u)")
@@ -289,10 +308,11 @@ def test_case_study_hull_with_a_wrong_unit(tmp_path, built_fmus):
     shutil.copytree(root / "ssp" / "sine", f)
     text = (f / "SystemStructure.ssd").read_text()
     (f / "resources").mkdir()
-    for key, path in built_fmus.items():
+    from vesselpf.ssp.systems import CASES as SYSTEMS
+
+    for _, key in SYSTEMS["sine"].topology.components:  # the case's FMUs (not the adapter of swapped hulls)
+        path = built_fmus[key]
         name = Path(path).name
-        if key == "actuators":  # not in the paper's sine (the limited cases have it)
-            continue
         assert f"resources/{name}" in text, name
         shutil.copy(path, f / "resources" / name)
     Simulation(f).close()

@@ -1,0 +1,45 @@
+"""Our FMUs refuse what they cannot do, with a message (docs/fmus.md, docs/reliability.md): a communication step that
+would take unbounded work, another FMU's saved state. (The master's side: test_run_initialization.py; separate
+processes, as pythonfmu 0.7.0 instances freed by this harness corrupt the heap for later ones, docs/master.md.)"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+#: a doStep over this long must be refused (1e8 RK4 substeps of 0.01 s), and quickly
+HUGE_STEP = 1e6
+
+
+@pytest.mark.parametrize("key", ["plant", "observer", "controller"])
+def test_a_step_beyond_the_work_bound_is_refused_at_once(built_fmus, open_fmu, key):
+    fmu = open_fmu(built_fmus[key])
+    fmu.initialize()
+    t0 = time.perf_counter()
+    assert fmu.step(HUGE_STEP) == 2  # fmi2Discard
+    assert time.perf_counter() - t0 < 5
+    (msg,) = fmu.errors()
+    assert "step size = 1000000.0 s needs 1e+08 RK4 substeps" in msg and "more than the bound of 100000" in msg
+    assert fmu.step(0.02) == 0  # the instance goes on with a sensible step
+
+
+def test_a_state_of_another_format_is_refused(built_fmus, open_fmu):
+    """A state names its FMU and its format (another FMU's state: tests/test_pythonfmu_quirks.py)."""
+    import json
+
+    from fmpy.fmi1 import FMICallException
+
+    from vesselpf.fmu.shell import STATE_FORMAT
+
+    ctl = open_fmu(built_fmus["controller"], "controller")
+    ctl.initialize()
+    doc = json.loads(ctl.fmu.serializeFMUstate(ctl.fmu.getFMUstate()))
+    assert (doc["fmu"], doc["format"]) == ("GuidanceController", STATE_FORMAT)
+    doc["format"] = STATE_FORMAT + 1
+    with pytest.raises(FMICallException) as info:
+        ctl.fmu.setFMUstate(ctl.fmu.deSerializeFMUstate(json.dumps(doc).encode()))
+    assert info.value.status == 4  # fmi2Fatal: the one non-OK status pythonfmu 0.7.0 lets Python give
+    refused = f"a state of format {STATE_FORMAT + 1}, not this GuidanceController's format {STATE_FORMAT}"
+    assert any(refused in m for m in ctl.errors()), ctl.errors()
+    assert ctl.step(0.02) == 0  # unchanged and usable
