@@ -1,5 +1,6 @@
 """The built FMUs: valid modelDescription.xml, metadata, units, ModelStructure, bundled resources, build_all."""
 
+import ast
 import shutil
 import xml.etree.ElementTree as ET
 import zipfile
@@ -16,6 +17,8 @@ MODEL_IDS = {
     "observer": "CurrentObserver",
     "controller": "GuidanceController",
     "current": "OceanCurrent",
+    "actuators": "VesselActuators",
+    "adapter": "HullAdapter",
 }
 
 #: output -> inputs it depends on (docs/fmu-interfaces.md: plant none, current on theta, ...)
@@ -34,6 +37,22 @@ EXPECTED_DEPENDENCIES = {
         "ddVy_known": {"y"},
     },
     "current": {"V_x": {"theta"}, "V_y": {"theta"}, "switched": {"theta"}},
+    # per channel: a static channel feeds its command through (the default), a dynamic one outputs its state
+    "actuators": {
+        **{n: {"T_u_cmd"} for n in ("T_u", "thrust_saturated", "thrust_deficit")},
+        **{n: {"T_r_cmd"} for n in ("T_r", "T_r_rate", "rudder_saturated", "rudder_rate_limited", "rudder_deficit")},
+    },
+    "adapter": {
+        "x": {"x_hull", "psi_hull"},
+        "y": {"y_hull", "psi_hull"},
+        "psi": {"psi_hull"},
+        "u_r": {"u_hull", "v_hull", "psi_hull", "V_x", "V_y"},
+        "v_r": {"u_hull", "v_hull", "r_hull", "psi_hull", "V_x", "V_y"},
+        "r": {"r_hull"},
+        "current_speed": {"V_x", "V_y"},
+        "current_direction": {"V_x", "V_y"},
+        **{f"constant_{k}": set() for k in range(1, 9)},
+    },
 }
 
 
@@ -60,7 +79,7 @@ def test_validate_and_metadata(built_fmus, key):
     assert {u.variable.name for u in md.initialUnknowns} == {v.name for v in outputs}
 
 
-@pytest.mark.parametrize("key", ["plant", "observer", "current"])
+@pytest.mark.parametrize("key", ["plant", "observer", "current", "actuators", "adapter"])
 def test_output_dependencies(built_fmus, key):
     md = read_model_description(str(built_fmus[key]))
     deps = {u.variable.name: {d.name for d in u.dependencies} for u in md.outputs}
@@ -84,10 +103,25 @@ def test_interface_names_match_the_spec(built_fmus):
             "input": "x y psi u_r v_r r Vx_hat Vy_hat dVx_hat dVy_hat ddVx_known ddVy_known",
             "output": "T_u T_r X Y N theta x_bp y_bp psi_d psi_tilde r_d r_tilde C_r g Delta tau_u tau_r "
             "x_path y_path gamma_path kappa_path dT_u_du_r dT_u_dv_r dT_u_dr dT_r_dr",
-            "parameter": "u_rd k_u k1 k2 k_delta mu m11 m22 m23 m32 m33 d11 d22 d23 d32 d33 b11 b22 b32 "
+            "parameter": "u_rd k_u k1 k2 k_delta mu k1_boost k2_boost r_layer psi_layer "
+            "m11 m22 m23 m32 m33 d11 d22 d23 d32 d33 b11 b22 b32 "
             "path sine_amplitude sine_half_wavelength sine_x_end theta0 max_substep predict_pose transfer_delay",
         },
         "current": {"input": "theta", "output": "V_x V_y switched", "parameter": "Vx1 Vy1 Vx2 Vy2 switch_theta"},
+        "actuators": {
+            "input": "T_u_cmd T_r_cmd",
+            "output": "T_u T_r T_r_rate rudder_saturated rudder_rate_limited thrust_saturated rudder_deficit "
+            "thrust_deficit",
+            "parameter": "rudder_max rudder_rate rudder_time_constant thrust_min thrust_max thrust_time_constant "
+            "rudder0 thrust0",
+        },
+        "adapter": {
+            "input": "x_hull y_hull psi_hull u_hull v_hull r_hull V_x V_y",
+            "output": "x y psi u_r v_r r current_speed current_direction "
+            + " ".join(f"constant_{k}" for k in range(1, 9)),
+            "parameter": "unwrap_heading velocities ref_offset current_toward current_zero current_sense "
+            "current_signed hold_steps x0 y0 psi0 u0 v0 r0 " + " ".join(f"value_{k}" for k in range(1, 9)),
+        },
     }
     for key, kinds in spec.items():
         md = read_model_description(str(built_fmus[key]))
@@ -106,16 +140,20 @@ def test_bundled_resources(built_fmus, key):
         names = z.namelist()
         module = z.read("resources/slavemodule.txt").decode().strip()
         md = ET.fromstring(z.read("modelDescription.xml"))
-        script = z.read(f"resources/{module}.py").decode()
+        script = z.read(f"resources/{module}_shell.py").decode()
+        stub = z.read(f"resources/{module}.py").decode()
     resources = {n.split("/")[1] for n in names if n.startswith("resources/")} - {"pythonfmu", "slavemodule.txt"}
     packages = {r for r in resources if r.startswith("vesselpf_core_")}
-    assert len(packages) == 1 and resources == packages | {module + ".py"}
+    assert len(packages) == 1 and resources == packages | {module + ".py", module + "_shell.py"}
     package = packages.pop()
     bundled = {n[len(f"resources/{package}/") :] for n in names if n.startswith(f"resources/{package}/")}
     model = {f"model/{p.name}" for p in (build.package_dir() / "model").glob("*.py")}
-    assert bundled == model | {"__init__.py", "fmu/__init__.py", "fmu/shell.py"}
+    assert bundled == model | {"__init__.py", "fmu/__init__.py", "fmu/shell.py", "fmu/pythonfmu_quirks.py"}
     assert not any(w in n for n in names for w in ("derivation", "analysis", "cli.py", "cases.py", "__pycache__"))
     assert "from vesselpf." not in script and f"from {package}." in script
+    # the slave script only imports the class (pythonfmu re-executes it at every instantiation)
+    assert not [n for n in ast.parse(stub).body if isinstance(n, ast.ClassDef)]
+    assert f"from {module}_shell import " in stub
     assert md.find("UnitDefinitions") is not None
 
 
@@ -146,7 +184,8 @@ def test_bundle_rejects_unbundled_imports(tmp_path):
     pkg = tmp_path / "vesselpf"
     shutil.copytree(src / "model", pkg / "model", ignore=shutil.ignore_patterns("__pycache__"))
     (pkg / "fmu").mkdir()
-    shutil.copyfile(src / "fmu" / "shell.py", pkg / "fmu" / "shell.py")
+    for rel in build.BUNDLED_MODULES:
+        shutil.copyfile(src / rel, pkg / rel)
     (pkg / "__init__.py").write_text('__version__ = "9.9"\n')
     assert "__version__ = '9.9'\n" in build.core_bundle(pkg)["__init__.py"]
     paths = (src / "model" / "paths.py").read_text()
@@ -166,3 +205,18 @@ def test_build_all_writes_the_fmus_and_the_case_archives(tmp_path):
         [m + ".fmu" for m in MODEL_IDS.values()] + [f"{c}.ssp" for c in CASES]
     )
     assert all(p.is_file() for p in paths)
+
+
+def test_the_interface_document_is_generated_from_the_fmus(built_fmus):
+    """docs/fmu-interfaces.md is the model descriptions, rendered (python -m vesselpf.fmu.interfaces)."""
+    from vesselpf.fmu.interfaces import interfaces_markdown, target
+
+    assert target().read_text() == interfaces_markdown(built_fmus), "stale: python -m vesselpf.fmu.interfaces"
+
+
+@pytest.mark.parametrize("key", MODEL_IDS)
+def test_each_fmu_folder_has_a_readme_with_its_equations(key):
+    from vesselpf.resources import data_dir
+
+    text = (data_dir("fmus") / key / "README.md").read_text()
+    assert MODEL_IDS[key] in text and "COG" in text

@@ -3,12 +3,25 @@
 from __future__ import annotations
 
 import argparse
+import sys
+
+from . import __version__
 
 
 def _build(args) -> int:
+    from .results_folder import FolderError, describe_os_error, usable_folder
     from .ssp.systems import build_all
 
-    for path in build_all(args.dest, ssp=not args.fmus_only):
+    try:
+        usable_folder(args.dest, "--dest")
+        paths = build_all(args.dest, ssp=not args.fmus_only)
+    except FolderError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"error: --dest {args.dest}: {describe_os_error(exc)} ({exc.filename or exc})", file=sys.stderr)
+        return 2
+    for path in paths:
         print(path)
     return 0
 
@@ -33,6 +46,7 @@ def _verify(args) -> int:
 
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="vesselpf", description=__doc__)
+    p.add_argument("--version", action="version", version=f"vesselpf {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     b = sub.add_parser("build", help="build the FMUs (and the case-study .ssp archives) into dist/")
@@ -40,8 +54,11 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--fmus-only", action="store_true", help="build the .fmu files only")
     b.set_defaults(func=_build)
 
-    r = sub.add_parser("run", help="run a case study (sine, zigzag) or an .ssp/.ssd file with the fmpy master")
-    r.add_argument("system", help="sine | zigzag | path/to/system.ssp | path/to/SystemStructure.ssd")
+    r = sub.add_parser("run", help="run a case study (sine, zigzag, ...-limited) or an .ssp/.ssd with the fmpy master")
+    r.add_argument(
+        "system",
+        help="sine | zigzag | sine-limited | zigzag-limited | path/to/system.ssp | path/to/SystemStructure.ssd",
+    )
     r.add_argument(
         "--step",
         type=float,
@@ -70,13 +87,16 @@ def parser() -> argparse.ArgumentParser:
     r.set_defaults(func=_run)
 
     c = sub.add_parser("check", help="print the paper's conditions computed from a case's parameters")
-    c.add_argument("case", help="a built-in case (sine, zigzag) or a system: .ssp, folder or SystemStructure.ssd")
+    c.add_argument(
+        "case",
+        help="a built-in case (sine, zigzag, sine-limited, ...) or a system: .ssp, folder or SystemStructure.ssd",
+    )
     c.add_argument("--results", default=None, help="results CSV of a run, for min C_r (Condition 1)")
     c.add_argument("--hull", default=None, help=".ssv with the hull matrices m11 ... b32 at the CG (your own hull)")
     c.set_defaults(func=_check)
 
     v = sub.add_parser("verify", help="compare the co-simulation with a monolithic solve_ivp of the same loop")
-    v.add_argument("case", help="sine | zigzag")
+    v.add_argument("case", help="sine | zigzag | sine-limited | zigzag-limited")
     v.add_argument("--step", type=float, default=None, help="macro step [s] (default: the case's)")
     v.add_argument("--stop", type=float, default=None, help="stop time [s]")
     v.add_argument("--convergence", action="store_true", help="also run the macro-step convergence study")
@@ -85,6 +105,10 @@ def parser() -> argparse.ArgumentParser:
     from .hulls.swap import add_swap_parser
 
     add_swap_parser(sub)
+
+    from .hulls.identify import add_identify_parser
+
+    add_identify_parser(sub)
 
     from .sweep import add_sweep_parser
 
@@ -98,10 +122,8 @@ def main(argv=None) -> int:
 
 
 def console_main() -> None:
-    """The ``vesselpf`` command: :func:`main`, then leave (``pythonfmu_quirks.exit_without_teardown``)."""
-    from .fmu.pythonfmu_quirks import exit_without_teardown
-
-    exit_without_teardown(main())
+    """The ``vesselpf`` command."""
+    sys.exit(main())
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
-"""PNG figures of a run, like the paper's (section ``COG-sec:case``): path, errors, current estimate, velocities, C_r.
+"""PNG figures of a run, like the paper's (section ``COG-sec:case``): path, errors, current estimate, velocities, C_r,
+and, for a system with an ``actuators`` component, the rudder and thrust against their limits.
 
 Each figure is one function of (axes source, :class:`Figure`) registered in :data:`FIGURES` with the columns it
 needs; :func:`make_figures` draws those whose columns the run recorded.
@@ -8,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -28,21 +29,35 @@ def hull_outline(x: float, y: float, psi: float) -> np.ndarray:
     return np.column_stack((x + c * HULL[:, 0] - s * HULL[:, 1], y + s * HULL[:, 0] + c * HULL[:, 1]))
 
 
+#: the vessel's motion as the figures name it (the built-in cases' plant outputs)
+MOTION = ("plant.x", "plant.y", "plant.psi", "plant.u_r", "plant.v_r", "plant.r")
+
+
 @dataclass
 class Figure:
-    """What every figure function gets: the run, its case (or None), the title prefix and the options."""
+    """What every figure function gets: the run, its case (or None), the title prefix and the options.
+
+    ``motion``: where the vessel's motion is in a run whose plant is not ours (a swapped hull): 'plant.x' ... ->
+    (recorded column, factor, offset), the connection that feeds the controller's measurement."""
 
     result: object
     case: object
     title: str
     hull_every: float
     zoom_last: float
+    motion: dict = field(default_factory=dict)
 
     @property
     def t(self) -> np.ndarray:
         return self.result.time
 
+    def has(self, name: str) -> bool:
+        return name in self.motion and self.motion[name][0] in self.result.columns or name in self.result.columns
+
     def __getitem__(self, name: str) -> np.ndarray:
+        if name in self.motion:
+            column, factor, offset = self.motion[name]
+            return factor * np.asarray(self.result[column]) + offset
         return self.result[name]
 
 
@@ -171,6 +186,47 @@ def _has_steps(result) -> bool:
     return log is not None and len(log.sizes) > 0
 
 
+def actuator_limits_of(result, case):
+    """The run's actuator limits: its case's, else from the actuators parameters the run applied (0: none)."""
+    from ..model.actuators import LIMIT_PARAMETERS, limits_from_parameters
+
+    if case is not None:
+        return case.actuator_limits
+    return limits_from_parameters(**{n: float(_param(result, f"actuators.{n}", 0.0)) for n in LIMIT_PARAMETERS})
+
+
+def _bounds(ax, lo: float, hi: float, scale: float, label: str) -> None:
+    """The finite ones of the limits ``lo``, ``hi`` as dashed lines (one legend entry)."""
+    for v in [v for v in (lo, hi) if math.isfinite(v)]:
+        ax.axhline(v * scale, color="r", ls="--", lw=1, label=label)
+        label = None
+
+
+def _actuators(axes, f: Figure) -> None:
+    """Path errors (log scale), rudder angle and rate against +-their limits, thrust against its range."""
+    a0, a1, a2, a3 = axes
+    t, L = f.t, actuator_limits_of(f.result, f.case)
+    a0.semilogy(t, np.abs(f["controller.x_bp"]), label=r"$|x_{b/p}|$")
+    a0.semilogy(t, np.abs(f["controller.y_bp"]), label=r"$|y_{b/p}|$")
+    a0.axhline(0.01, color="k", ls=":", lw=1, label="0.01 m")
+    a0.set(ylabel="path error [m]", title=f"{f.title}path errors and the actuators against their limits")
+    a0.legend(loc="upper right", ncol=3, fontsize=8)
+    deg = 180.0 / math.pi
+    a1.plot(t, f["actuators.T_r"] * deg, "C2", label="rudder angle (actuators.T_r)")
+    _bounds(a1, -L.rudder_max, L.rudder_max, deg, r"$\pm\delta_{max}$")
+    a1.set(ylabel="rudder [deg]")
+    a1.legend(loc="upper right", fontsize=8)
+    rate = np.diff(f["actuators.T_r"]) / np.diff(t) * deg
+    a2.plot(0.5 * (t[1:] + t[:-1]), rate, "C3", lw=0.8, label="rudder rate (recorded angles' differences)")
+    _bounds(a2, -L.rudder_rate, L.rudder_rate, deg, r"$\pm R$")
+    a2.set(ylabel="rudder rate [deg/s]")
+    a2.legend(loc="upper right", fontsize=8)
+    a3.plot(t, f["actuators.T_u"] / 1e6, "C0", label="thrust (actuators.T_u)")
+    _bounds(a3, L.thrust_min, L.thrust_max, 1e-6, r"$[T_{min}, T_{max}]$")
+    a3.set(ylabel="thrust [MN]", xlabel="t [s]")
+    a3.legend(loc="right", fontsize=8)
+
+
 #: (file, columns it needs or a test of the result, figure size, rows of axes, drawing function)
 FIGURES: list[tuple[str, tuple[str, ...] | Callable, tuple[float, float], int, Callable]] = [
     ("path.png", ("plant.x", "plant.y", "plant.psi"), (12, 5), 1, _path),
@@ -180,14 +236,27 @@ FIGURES: list[tuple[str, tuple[str, ...] | Callable, tuple[float, float], int, C
     ("surge.png", ("plant.u_r",), (9, 3.8), 1, _surge),
     ("C_r.png", ("controller.C_r",), (9, 3.8), 1, _c_r),
     ("steps.png", _has_steps, (9, 5.5), 2, _steps),
+    (
+        "actuators.png",
+        ("controller.x_bp", "controller.y_bp", "actuators.T_r", "actuators.T_u"),
+        (9, 9),
+        4,
+        _actuators,
+    ),
 ]
 
 
 def make_figures(
-    result, out_dir: Path, case=None, hull_every: float = 100.0, zoom_last: float = 300.0, figures: list | None = None
+    result,
+    out_dir: Path,
+    case=None,
+    hull_every: float = 100.0,
+    zoom_last: float = 300.0,
+    figures: list | None = None,
+    motion: dict | None = None,
 ) -> list[Path]:
     """Write the figures of ``result`` into ``out_dir``; returns the PNG paths (figures whose columns are missing
-    are skipped)."""
+    are skipped). ``motion``: see :class:`Figure` (``vesselpf.runner.motion_columns``)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -195,10 +264,10 @@ def make_figures(
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    f = Figure(result, case, f"{case.name}: " if case is not None else "", hull_every, zoom_last)
+    f = Figure(result, case, f"{case.name}: " if case is not None else "", hull_every, zoom_last, dict(motion or {}))
     written: list[Path] = []
     for name, needs, size, rows, draw in FIGURES if figures is None else figures:
-        if not (needs(result) if callable(needs) else all(n in result.columns for n in needs)):
+        if not (needs(result) if callable(needs) else all(f.has(n) for n in needs)):
             continue
         fig, axes = plt.subplots(rows, 1, figsize=size, sharex=rows > 1)
         draw(axes, f)

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..cases import CASES, CaseStudy
+from ..model.actuators import Actuators
 from ..model.control import ControlError, Controller
 from ..model.guidance import current_in_path_frame, wrap_angle
 from ..model.integrate import integrate
@@ -48,16 +49,18 @@ CONVERGENCE_STEPS = (0.2, 0.1, 0.05, 0.04, 0.025, 0.02, 0.01, 0.005, 0.004, 0.00
 def cosimulate(
     case: CaseStudy, step: float, stop: float, output_interval: float | None = None, engine: str = "fmu", system=None
 ):
-    """Run the co-simulation of ``case`` with ``vesselpf.runner.simulate`` (``engine="fmu"``; ``system``: an .ssp
-    to run instead of the case's current build), or with the equivalent :func:`zoh_loop` (``engine="zoh"``)."""
+    """Run the co-simulation of ``case`` (with its overrides, :meth:`CaseStudy.with_parameters`) with
+    ``vesselpf.runner.simulate`` (``engine="fmu"``; ``system``: an .ssp to run instead of the case's current
+    build), or with the equivalent :func:`zoh_loop` (``engine="zoh"``)."""
     if engine == "fmu":
         from ..runner import simulate
 
         return simulate(
-            case.name if system is None else str(system),
+            case if system is None else str(system),
             step=step,
             stop=stop,
             output_interval=case.output_interval if output_interval is None else output_interval,
+            parameters=case.overrides if system is not None else None,
         )
     if engine != "zoh":
         raise ValueError(f"engine = {engine!r}: choose 'fmu' or 'zoh'")
@@ -98,8 +101,10 @@ def zoh_loop(
     (at most ``plant_substep``, shorter where the sensitivities make it stiff), the observer takes
     ``observer.predicted_step`` (``predict_observer``; else RK4 substeps of 0.01 s with its inputs held) and theta
     advances by ``Controller.advance_theta`` (``predict_pose``, substeps of at most ``theta_substep``) — as the FMUs
-    do with the same parameters. On a ControlError the result so far is returned with ``complete=False`` and the
-    message names the time.
+    do with the same parameters. With actuators in the case the plant gets the actuators' values (a dynamic
+    channel: its state, advanced exactly over the step with the command held, as the actuator FMU does) and no
+    sensitivities (the actuated systems do not wire them: a saturated command does not follow the velocities). On a
+    ControlError the result so far is returned with ``complete=False`` and the message names the time.
     """
     dt = float(case.output_interval if output_interval is None else output_interval)
     if not (step > 0 and dt > 0 and stop > 0):
@@ -111,6 +116,7 @@ def zoh_loop(
     obs = initial_state(plant[0], plant[1])
     theta = float(case.theta0)
     switched = law.switched(False, theta)
+    act = Actuators(case.actuator_limits) if loop.act is not None else None
     n_steps = int(round(stop / step))
     every = max(1, int(round(dt / step)))
     times, states, modes = [], [], []
@@ -121,7 +127,7 @@ def zoh_loop(
         switched = law.switched(switched, theta)
         if n % every == 0:
             times.append(t)
-            states.append(list(plant) + list(obs) + [theta])
+            states.append(list(plant) + list(obs) + [theta] + (loop.act.state_of(act) if act is not None else []))
             modes.append(Mode(loop.path.segment(theta), switched))
         if n == n_steps:
             break
@@ -131,11 +137,14 @@ def zoh_loop(
         except ControlError as exc:
             ok, message = False, f"control law undefined at t = {t:.6g} s: {exc}"
             break
+        T_u, T_r = act.actual(out.T_u, out.T_r) if act is not None else out[:2]
+        if act is not None:
+            act.advance(out.T_u, out.T_r, step)
         meas = plant
-        sens = ctl.sensitivities(meas) if sensitivities else None
+        sens = ctl.sensitivities(meas) if sensitivities and act is None else None
         rate = feedback_rate(hull, sens) if sens else 0.0
         substep = min(plant_substep, 2.5 / rate) if rate > 0 else plant_substep
-        plant = integrate(held_rhs(hull, out.T_u, out.T_r, loop.current(switched), sens, meas), plant, step, substep)
+        plant = integrate(held_rhs(hull, T_u, T_r, loop.current(switched), sens, meas), plant, step, substep)
         if predict_observer:
             obs = predicted_step(k, obs, *meas, step)
         else:
@@ -534,6 +543,15 @@ def global_grid(
 
 
 # -- command line ----------------------------------------------------------------------------------------------------
+def _print_actuator_differences(cos, ref) -> None:
+    """max |co-simulation - reference| of the actuators' thrust and rudder angle, for a system with actuators."""
+    acts = [n for n in ("actuators.T_u", "actuators.T_r") if n in cos.columns and n in ref.columns]
+    if acts:
+        for name, value in compare(cos, ref, acts).items():
+            if name != "position":
+                print(f"  {name:<20} {value:.3e} {'N' if name.endswith('T_u') else 'rad'}")
+
+
 def verify_command(args) -> int:
     """``vesselpf verify sine|zigzag [--step] [--stop] [--convergence]``.
 
@@ -577,6 +595,7 @@ def verify_command(args) -> int:
     print(f"  position (distance)  {errs['position']:.3e} m")
     for name, (label, unit) in COMPARED.items():
         print(f"  {label:<20} {errs[name]:.3e} {unit}")
+    _print_actuator_differences(cos, ref)
     after = 0.75 * stop
     print(
         f"settled max(|x_b/p|, |y_b/p|) for t >= {after:g} s: co-simulation {settled_errors(cos, after):.3e} m, "

@@ -13,7 +13,15 @@ in an FMU state, and turns every Python exception into ``fmi2Fatal`` with the ex
   its value), the outputs keep their last good values, and every following ``doStep`` returns ``fmi2Discard`` until
   the cause is gone (a bad parameter stays: the instance never steps).
 - ``_get_fmu_state``/``_set_fmu_state`` save every input and parameter value plus the attributes a shell lists in
-  ``internal_state`` (states, latches, cached outputs), so restoring reproduces the run exactly.
+  ``internal_state`` (states, latches, cached outputs), so restoring reproduces the run exactly. A state is tagged
+  with its FMU's class and :data:`STATE_FORMAT`; a state of another FMU (or format, or set of variables) is refused
+  before anything is changed -- by an exception, so fmi2SetFMUstate returns fmi2Fatal: pythonfmu 0.7.0 has no
+  other non-OK status for it (its return value is ignored).
+- pythonfmu 0.7.0's C++ layer mishandles references (:mod:`vesselpf.fmu.pythonfmu_quirks`): every callback is
+  guarded so an exception that still leaves one (KeyboardInterrupt, a bug) cannot free the slave under the C++ side,
+  and the constructor's ``sys.path`` entry is removed again.
+- Work bound: a ``doStep`` whose RK4 substeps would exceed ``vesselpf.model.integrate.MAX_SUBSTEPS`` is refused
+  (fmi2Discard, logged) before any work, so ``doStep`` always returns in bounded time.
 """
 
 from __future__ import annotations
@@ -28,6 +36,7 @@ from pythonfmu.enums import Fmi2Status
 
 from .. import __version__
 from ..model.hull import MATRIX_ENTRIES, Vessel
+from .pythonfmu_quirks import drop_resources_path, guard_callbacks, mark_instantiated
 
 #: SI base-unit exponents of every unit the FMUs use (FMI 2.0 ``BaseUnit``: kg, m, s, rad)
 UNITS: dict[str, dict[str, int]] = {
@@ -93,6 +102,8 @@ NOMINALS: dict[str, float] = {
 
 #: exceptions the core raises for inputs or parameters it cannot use (VesselError, ControlError are ValueErrors)
 EXPECTED_ERRORS = (ValueError, ArithmeticError)
+#: version of the layout of a saved FMU state (``_get_fmu_state``); a state of another version is refused
+STATE_FORMAT = 1
 
 
 def first_non_finite(values: Iterable[tuple[str, float]]) -> str | None:
@@ -116,8 +127,14 @@ class VesselFmu(Fmi2Slave):
     #: tuples of floats, or dicts name -> float
     internal_state: tuple[str, ...] = ()
 
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        guard_callbacks(cls)
+
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        if mark_instantiated(self, kwargs):  # created by the FMU binary (not by pythonfmu's builder)
+            drop_resources_path(self.resources)
         self._values: dict[str, float] = {}
         self._units: dict[str, str] = {}
         self._nominal: dict[str, float] = {}  # FMI nominal values (a master scales its step-size tolerance by them)
@@ -285,6 +302,8 @@ class VesselFmu(Fmi2Slave):
                 raise ValueError(f"output {name} = {value!r} is not finite")
         except Exception as exc:
             message = self._describe(exc)
+            if isinstance(exc, ArithmeticError):
+                message = f"output {name} cannot be computed: {message}"
             self.fail(message.split(" = ")[0], f"{message}; the outputs keep their last values")
             return self._last_out[name]
         self._last_out[name] = value
@@ -351,11 +370,26 @@ class VesselFmu(Fmi2Slave):
         self._now = current_time + step_size
         return True
 
-    @staticmethod
-    def _describe(exc: BaseException) -> str:
+    def _describe(self, exc: BaseException) -> str:
+        """The message of a core error; a bare arithmetic error (an overflow names nothing) gets the largest inputs
+        and parameters, the likely cause."""
+        if isinstance(exc, ArithmeticError) and " = " not in str(exc):
+            what = {OverflowError: "numerical overflow", ZeroDivisionError: "division by zero"}.get(
+                type(exc), type(exc).__name__
+            )
+            return f"{what} ({exc}){self._largest_values()}"
         if isinstance(exc, EXPECTED_ERRORS):
             return str(exc)
         return f"internal error {type(exc).__name__}: {exc}"
+
+    def _largest_values(self, n: int = 3, above: float = 1e100) -> str:
+        """``" at x = 1e+300, ..."``: the inputs and parameters of largest magnitude, those above ``above`` only
+        (squared, they overflow a float: the likely cause)."""
+        big = sorted(
+            ((abs(float(v)), k) for k, v in self._values.items() if isinstance(v, (int, float)) and abs(v) > above),
+            reverse=True,
+        )[:n]
+        return " at " + ", ".join(f"{k} = {self._values[k]!r}" for _, k in big) if big else ""
 
     def check_inputs(self) -> str | None:
         """Failure message if an input is NaN or infinite."""
@@ -382,6 +416,8 @@ class VesselFmu(Fmi2Slave):
             value = getattr(self, attr)
             internal[attr] = dict(value) if isinstance(value, dict) else value
         return {
+            "fmu": type(self).__name__,  # = the modelIdentifier (pythonfmu names the model after the class)
+            "format": STATE_FORMAT,
             "values": dict(self._values),
             "internal": internal,
             "last_out": dict(self._last_out),
@@ -389,7 +425,37 @@ class VesselFmu(Fmi2Slave):
             "time": [self._now, self._inputs_at],
         }
 
+    def _foreign_state(self, state) -> str | None:
+        """Why ``state`` is not a state of this FMU (None if it is)."""
+        if not isinstance(state, dict) or "invalid" in state:
+            return f"not an FMU state ({state.get('invalid') if isinstance(state, dict) else type(state).__name__})"
+        owner = state.get("fmu")
+        if owner != type(self).__name__:
+            return f"a state of {owner or 'an unknown FMU'}, not of {type(self).__name__}"
+        if state.get("format") != STATE_FORMAT:
+            return f"a state of format {state.get('format')!r}, not this {owner}'s format {STATE_FORMAT}"
+        same = (
+            set(state.get("values", ())) == set(self._values)
+            and set(state.get("internal", ())) == set(self.internal_state)
+            and set(state.get("last_out", ())) == set(self._last_out)
+        )
+        return None if same else f"a state of {owner} with other variables than this {type(self).__name__}"
+
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes):
+        """Deserialized state; bytes that are no JSON give a state :meth:`_set_fmu_state` refuses (raising here, in a
+        method pythonfmu calls on the class, could not be compensated)."""
+        try:
+            return Fmi2Slave._fmu_state_from_bytes(state)
+        except Exception as exc:
+            return {"invalid": f"{type(exc).__name__}: {exc}"}
+
     def _set_fmu_state(self, state):
+        why = self._foreign_state(state)
+        if why is not None:
+            message = f"fmi2SetFMUstate refused: {why}; the instance is unchanged"
+            self.log(message, Fmi2Status.error)
+            raise ValueError(message)
         for name, value in state["values"].items():
             self._values[name] = value
         for attr, value in state["internal"].items():

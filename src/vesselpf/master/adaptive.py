@@ -4,20 +4,27 @@ error from the propagated inputs, accept or roll every FMU back to its saved sta
 from __future__ import annotations
 
 import math
-import time as _time
 from collections.abc import Callable, Sequence
 
 from .component import ComponentInstance, FMICallFailed
-from .errors import WallClockExceeded
 from .propagation import CallSite, Propagation
+from .signals import RunSignals
 from .stepping import HoldError, StepControl, StepLog, output_times
 
 
 class AdaptiveStepper:
     """The error-controlled stepping loop of one run (see the module docstring)."""
 
-    def __init__(self, control: StepControl, comps: Sequence[ComponentInstance], prop: Propagation, site: CallSite):
+    def __init__(
+        self,
+        control: StepControl,
+        comps: Sequence[ComponentInstance],
+        prop: Propagation,
+        site: CallSite,
+        signals: RunSignals | None = None,
+    ):
         self.control, self.comps, self.prop, self.site = control.check(), list(comps), prop, site
+        self.signals = signals
         self.error = HoldError(control, prop.input_names(), prop.input_scales())
         self.log = StepLog(inputs=self.error.names, rollback=all(c.can_roll_back for c in comps))
 
@@ -30,7 +37,9 @@ class AdaptiveStepper:
                 c.time = t + h
             self.prop(t + h)
         except FMICallFailed:
-            if not self.log.rollback or h <= self.control.min_step:
+            # Ctrl-C or the time limit interrupted the call, or fmi2Fatal: no retry
+            interrupted = self.signals is not None and self.signals.pending()
+            if interrupted or any(c.fatal for c in self.comps) or not self.log.rollback or h <= self.control.min_step:
                 raise
             return None
         return self.prop.values()
@@ -58,8 +67,7 @@ class AdaptiveStepper:
         interval: float,
         record: Callable[[float], None],
         progress: Callable[[float], None] | None = None,
-        deadline: float = math.inf,
-        timeout: float | None = None,
+        checkpoint: Callable[[float], None] | None = None,
     ) -> StepLog:
         """Step from ``start`` (already propagated and recorded) to ``stop``, recording at every output time."""
         c, log, prop = self.control, self.log, self.prop
@@ -101,9 +109,8 @@ class AdaptiveStepper:
                 h = self._next(hh, h, err)
                 t, before = t_new, after
                 prop.last_good = t
-                if _time.perf_counter() > deadline:
-                    self.site.at("*", "the macro step", t)
-                    raise WallClockExceeded(timeout)
+                if checkpoint is not None:
+                    checkpoint(t)
             record(t_out)
             if progress is not None:
                 progress(t_out)

@@ -46,6 +46,10 @@ class ModelInfo:
         deps = self.output_deps.get(output)
         return frozenset(self.inputs) if deps is None else deps
 
+    def without_feedthrough(self) -> ModelInfo:
+        """The same model with no output depending directly on an input (an SSD annotation says so)."""
+        return ModelInfo(self.variables, {o: frozenset() for o in self.outputs})
+
 
 def model_info(md) -> ModelInfo:
     """:class:`ModelInfo` of an fmpy ``ModelDescription``."""
@@ -119,7 +123,11 @@ def resolve_links(spec: SystemSpec, models: dict[str, ModelInfo]) -> list[Link]:
         if avar.causality == "output" and bvar.causality == "input":
             src, dst = ends[0], ends[1]
         elif avar.causality == "input" and bvar.causality == "output":
-            src, dst = ends[1], ends[0]
+            raise SystemStructureError(
+                f"{loc}: connection {c.label()}: reversed: it starts at the input {a}.{av} and ends at the output "
+                f"{b}.{bv}; an SSP connection runs from startElement/startConnector (an output) to "
+                f"endElement/endConnector (an input): swap start and end"
+            )
         else:
             raise SystemStructureError(
                 f"{loc}: connection {c.label()}: needs one output and one input, got "
@@ -195,8 +203,18 @@ def schedule(models: dict[str, ModelInfo], links: list[Link], order: list[str]) 
             progress = True
             break  # restart from the first component: keeps the schedule short and deterministic
         if not progress:
+            undeclared = [
+                f"{c}.{o}" for c, outs in pending.items() for o in outs if models[c].output_deps.get(o) is None
+            ]
+            why = (
+                f"; no 'dependencies' in the model description for {', '.join(undeclared)}: FMI 2.0 reads that as "
+                f"'depends on every input' (a hull that integrates its motion can declare otherwise, "
+                f"docs/own-hull.md)"
+                if undeclared
+                else ""
+            )
             raise SystemStructureError(
-                f"algebraic loop (cycle of direct feedthroughs): {_find_cycle(models, pending, source_of)}"
+                f"algebraic loop (cycle of direct feedthroughs): {_find_cycle(models, pending, source_of)}{why}"
             )
     return batches
 

@@ -15,7 +15,15 @@ from pathlib import Path
 
 from lxml import etree
 
-from ..ssp.standard import EXPERIMENT_ANNOTATION, NS, SCHEMAS, SSD_NAME, STEP_CONTROL_ATTRIBUTES, schema_file
+from ..ssp.standard import (
+    EXPERIMENT_ANNOTATION,
+    FEEDTHROUGH_ANNOTATION,
+    NS,
+    SCHEMAS,
+    SSD_NAME,
+    STEP_CONTROL_ATTRIBUTES,
+    schema_file,
+)
 from .errors import SystemStructureError
 from .stepping import StepControl
 
@@ -45,6 +53,8 @@ class ComponentSpec:
     source: str
     connectors: list[ConnectorSpec]
     bindings: list[tuple[str, list[ParameterValue]]] = field(default_factory=list)  # (origin, values), in order
+    #: the SSD declares that the outputs do not depend directly on the inputs (``FEEDTHROUGH_ANNOTATION``)
+    no_feedthrough: bool = False
 
 
 @dataclass(frozen=True)
@@ -194,8 +204,9 @@ def _read_system(path) -> SystemSpec:
     archive, folder, label = _locate(Path(path))
     source = archive if archive is not None else _folder_as_zip(folder)
     names, ssd_bytes, ssv_files = _archive_files(source, label)
-    root = _parse(ssd_bytes, label)
-    _validate(root, "ssd", label, "SystemStructureDescription")
+    ssd_label = f"{label}: {SSD_NAME}" if archive is not None else label  # the file inside the archive
+    root = _parse(ssd_bytes, ssd_label)
+    _validate(root, "ssd", ssd_label, "SystemStructureDescription")
     _check_bindings(root, names, ssv_files, label, folder)
     system = _fmpy_system(source, label)
     xml_system = root.find("ssd:System", NS)
@@ -310,8 +321,12 @@ def _components(system, xml_system, label: str) -> dict[str, ComponentSpec]:
                 for p in ps.parameters
             ]
             bindings.append((origin, values))
+        xml = xml_components[el.name]
+        no_feedthrough = any(
+            a.get("type") == FEEDTHROUGH_ANNOTATION for a in xml.iterfind("ssd:Annotations/ssc:Annotation", NS)
+        )
         components[el.name] = ComponentSpec(
-            el.name, el.source, _connectors(xml_components[el.name], el.name, label), bindings
+            el.name, el.source, _connectors(xml, el.name, label), bindings, no_feedthrough
         )
     return components
 

@@ -25,6 +25,10 @@ STEP_CONTROL_ATTRIBUTES = {
     "minStepSize": "min_step",
     "initialStepSize": "initial_step",
 }
+#: component annotation: the component's outputs do not depend directly on its inputs, whatever its model
+#: description says (``docs/own-hull.md``: a third-party hull whose model description gives no dependencies)
+FEEDTHROUGH_ANNOTATION = "org.vesselpf.feedthrough"
+FEEDTHROUGH_NS = "urn:vesselpf:feedthrough"
 #: fmpy's copies of the SSP 1.0 schemas
 SCHEMAS = {"ssd": "SystemStructureDescription.xsd", "ssv": "SystemStructureParameterValues.xsd"}
 

@@ -62,6 +62,14 @@ LOOP = Topology(
 #: longest step is the output interval (the loop, with the commands' velocity feedback closed inside the plant, ran
 #: stable with fixed 2 s steps in its settled phase)
 STEP_CONTROL = {"tolerance": 2e-3, "relative_tolerance": 2e-2, "max_step": 0.5}
+#: the closed loop with the steering gear and propulsion between controller and hull: the controller's commands
+#: T_u, T_r go to the actuators' T_u_cmd, T_r_cmd, and the actuators' actual T_u, T_r to the plant
+ACTUATED_LOOP = Topology(
+    LOOP.components[:3] + (("actuators", "actuators"),) + LOOP.components[3:],
+    tuple(w for w in LOOP.wires if w.start != "controller" or w.end != "plant")
+    + (Wire("controller", "T_u", "actuators", "T_u_cmd"), Wire("controller", "T_r", "actuators", "T_r_cmd"))
+    + _same("actuators", "plant", ("T_u", "T_r")),
+)
 
 CASES: dict[str, CaseSystem] = {
     c.name: c
@@ -77,6 +85,20 @@ CASES: dict[str, CaseSystem] = {
             LOOP,
             Experiment(stop=800.0, step=0.02, output_interval=0.5).with_step_control(**STEP_CONTROL),
             "the paper's zig-zag path; the current switches at the corner (section COG-sec:case)",
+        ),
+        CaseSystem(
+            "sine-limited",
+            ACTUATED_LOOP,
+            Experiment(stop=1200.0, step=0.02, output_interval=0.5),
+            "the paper's sine case with the supply vessel's rudder and thrust limits and gains for them "
+            "(docs/actuators.md, docs/saturation-design.md)",
+        ),
+        CaseSystem(
+            "zigzag-limited",
+            ACTUATED_LOOP,
+            Experiment(stop=800.0, step=0.02, output_interval=0.5),
+            "the paper's zig-zag case with the supply vessel's rudder and thrust limits and gains for them "
+            "(docs/actuators.md, docs/saturation-design.md)",
         ),
     )
 }
@@ -130,11 +152,13 @@ def case_fmus(case: CaseSystem, fmus: Mapping[str, Path], mds: Mapping[str, obje
     }
 
 
-def pack_case_archives(dest, fmus: Mapping[str, Path]) -> list[Path]:
+def pack_case_archives(dest, fmus: Mapping[str, Path], merged: bool = True) -> list[Path]:
     """``dest/<case>.ssp`` for every built-in case, from the generated SSD, ``ssp/<case>/*.ssv`` and ``fmus``.
 
-    The archives carry one ``<component>.ssv`` per component, merged from the per-topic files: libcosim applies
-    only the first binding of a component and ecos one named parameter set (docs/interoperability.md).
+    ``merged`` (``vesselpf build``): the archives carry one ``<component>.ssv`` per component, merged from the
+    per-topic files: libcosim applies only the first binding of a component and ecos one named parameter set
+    (docs/interoperability.md). ``merged=False`` (the archives ``vesselpf run`` runs): the per-topic files as they
+    are in ``ssp/<case>/``, so that every applied value names the file a user edits.
     """
     mds = model_descriptions(fmus)
     out = []
@@ -142,6 +166,9 @@ def pack_case_archives(dest, fmus: Mapping[str, Path]) -> list[Path]:
         folder = case_folder(name)
         files = {SSD_NAME: case_ssd(case, mds, folder)}
         files.update({p.name: p.read_bytes() for p in sorted(folder.glob("*.ssv"))})
+        if not merged:
+            out.append(write_archive(Path(dest) / f"{name}.ssp", files, case_fmus(case, fmus, mds)))
+            continue
         with tempfile.TemporaryDirectory(prefix="vesselpf_case_") as td:
             editable = write_archive(Path(td) / f"{name}.ssp", files, case_fmus(case, fmus, mds))
             out.append(single_binding_ssp(editable, Path(dest) / f"{name}.ssp"))
@@ -159,12 +186,13 @@ def write_case_ssds(fmus: Mapping[str, Path]) -> list[Path]:
     return out
 
 
-def build_all(dest="dist", ssp: bool = True) -> list[Path]:
-    """``vesselpf build``: every FMU into ``dest`` and, with ``ssp``, the case-study ``.ssp`` archives beside them."""
+def build_all(dest="dist", ssp: bool = True, merged: bool = True) -> list[Path]:
+    """``vesselpf build``: every FMU into ``dest`` and, with ``ssp``, the case-study ``.ssp`` archives beside them
+    (``merged``: one parameter file per component, see :func:`pack_case_archives`)."""
     from ..fmu.build import build_fmus
 
     fmus = build_fmus(dest)
-    return [*fmus.values(), *(pack_case_archives(dest, fmus) if ssp else [])]
+    return [*fmus.values(), *(pack_case_archives(dest, fmus, merged) if ssp else [])]
 
 
 def main(argv=None) -> int:
