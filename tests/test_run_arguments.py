@@ -53,7 +53,7 @@ def test_an_unknown_system_leaves_no_results_folder(tmp_path, capsys, monkeypatc
     monkeypatch.chdir(tmp_path)
     code, _, err = run_cli(capsys, "run", "sien")
     assert code == 2
-    one_error(err, "sien: not a built-in case (sine, zigzag)")
+    one_error(err, "sien: not a built-in case (sine, zigzag, sine-limited, zigzag-limited)")
     assert list(tmp_path.iterdir()) == []
 
 
