@@ -259,7 +259,7 @@ def _number(source: str, where: str, value, positive=True) -> float:
 #: a study name becomes file names (``<out>/<name>.csv``): letters, digits, '.', '_' and '-', not starting with '.'
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9._-]*")
 #: study-level names each figure needs among the varied parameters
-FIGURE_AXES = {"initial_position": ("x0", "y0"), "current": ("current_speed",), "none": ()}
+FIGURE_AXES = {"initial_position": ("x0", "y0"), "current": ("current_speed",), "gains": ("k1", "k2"), "none": ()}
 
 
 def parse_config(doc: dict, source: str = "<dict>") -> StudyConfig:
