@@ -181,3 +181,16 @@ def test_initial_state_is_clipped_to_the_limits():
 
 def test_saturate():
     assert saturate(2.0, -1.0, 1.0) == 1.0 and saturate(-2.0, -1.0, 1.0) == -1.0 and saturate(0.5, -1.0, 1.0) == 0.5
+
+
+def test_sensitivities_pass_through_an_unsaturated_static_channel_only():
+    sens = (11.0, -12.0, 13.0, -14.0)
+    assert Actuators().sensitivities(2e6, 1.0, sens) == sens  # the identity: the same floats
+    static = Actuators(ActuatorLimits(rudder_max=0.5, thrust_min=-1e5, thrust_max=1e5))
+    assert static.sensitivities(5e4, 0.2, sens) == sens
+    assert static.sensitivities(2e5, 0.2, sens) == (0.0, 0.0, 0.0, -14.0)  # thrust saturated
+    assert static.sensitivities(5e4, -0.7, sens) == (11.0, -12.0, 13.0, 0.0)  # rudder saturated
+    # a dynamic channel outputs its state: no instantaneous dependence on the velocities
+    assert Actuators(RUDDER).sensitivities(0.0, 0.0, sens) == (11.0, -12.0, 13.0, 0.0)
+    lag = Actuators(ActuatorLimits(thrust_time_constant=5.0))
+    assert lag.sensitivities(0.0, 0.0, sens) == (0.0, 0.0, 0.0, -14.0)

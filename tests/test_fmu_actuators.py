@@ -66,3 +66,21 @@ def test_bad_parameter_is_named(built_fmus, open_fmu):
     assert fmu.step(0.1) == 2
     errors = fmu.errors()
     assert len(errors) == 1 and "rudder_rate = -1.0" in errors[0]
+
+
+def test_the_sensitivities_are_passed_on_as_the_law_says(built_fmus, open_fmu):
+    """Identity: the controller's sensitivities bit for bit; with the case's limits the thrust's pass while its
+    command is inside the range and the rate-limited rudder's are 0."""
+    names = ["dT_u_du_r", "dT_u_dv_r", "dT_u_dr", "dT_r_dr"]
+    sens = {f"{n}_cmd": v for n, v in zip(names, (3.1e5, -2.2e4, 1.7e6, -41.0))}
+    fmu = open_fmu(built_fmus["actuators"])
+    fmu.initialize()
+    fmu.set(T_u_cmd=5e6, T_r_cmd=-6248.0, **sens)
+    assert [bits(v) for v in fmu.get(*names)] == [bits(v) for v in sens.values()]
+    limited = open_fmu(built_fmus["actuators"])
+    limited.initialize(**LIMITS)
+    limited.set(T_u_cmd=5e5, T_r_cmd=0.01, **sens)
+    assert limited.get(*names) == [3.1e5, -2.2e4, 1.7e6, 0.0]
+    limited.set(T_u_cmd=5e6)  # saturated: the thrust no longer follows the velocities
+    assert limited.get(*names) == [0.0, 0.0, 0.0, 0.0]
+    assert fmu.errors() == [] and limited.errors() == []

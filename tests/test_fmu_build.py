@@ -41,6 +41,9 @@ EXPECTED_DEPENDENCIES = {
     "actuators": {
         **{n: {"T_u_cmd"} for n in ("T_u", "thrust_saturated", "thrust_deficit")},
         **{n: {"T_r_cmd"} for n in ("T_r", "T_r_rate", "rudder_saturated", "rudder_rate_limited", "rudder_deficit")},
+        # the sensitivities passed on: their own input and the channel's command (saturated or not)
+        **{n: {f"{n}_cmd", "T_u_cmd"} for n in ("dT_u_du_r", "dT_u_dv_r", "dT_u_dr")},
+        "dT_r_dr": {"dT_r_dr_cmd", "T_r_cmd"},
     },
     "adapter": {
         "x": {"x_hull", "psi_hull"},
@@ -109,9 +112,9 @@ def test_interface_names_match_the_spec(built_fmus):
         },
         "current": {"input": "theta", "output": "V_x V_y switched", "parameter": "Vx1 Vy1 Vx2 Vy2 switch_theta"},
         "actuators": {
-            "input": "T_u_cmd T_r_cmd",
+            "input": "T_u_cmd T_r_cmd dT_u_du_r_cmd dT_u_dv_r_cmd dT_u_dr_cmd dT_r_dr_cmd",
             "output": "T_u T_r T_r_rate rudder_saturated rudder_rate_limited thrust_saturated rudder_deficit "
-            "thrust_deficit",
+            "thrust_deficit dT_u_du_r dT_u_dv_r dT_u_dr dT_r_dr",
             "parameter": "rudder_max rudder_rate rudder_time_constant thrust_min thrust_max thrust_time_constant "
             "rudder0 thrust0",
         },

@@ -48,14 +48,14 @@ def assert_shared_columns_identical(with_act, plain):
 
 def test_identity_actuators_give_bit_identical_results(built_fmus, tmp_path):
     system = identity_system(built_fmus, tmp_path, 60.0)
-    assert_shared_columns_identical(simulate(str(system), stop=60.0), simulate("sine", stop=60.0))
+    assert_shared_columns_identical(simulate(str(system), stop=60.0), simulate("sine", step=0.02, stop=60.0))
 
 
 @pytest.mark.slow
 def test_identity_actuators_give_bit_identical_results_over_the_whole_run(built_fmus, tmp_path):
     case = CASES["sine"]
     system = identity_system(built_fmus, tmp_path, case.stop_time)
-    assert_shared_columns_identical(simulate(str(system)), simulate("sine"))
+    assert_shared_columns_identical(simulate(str(system)), simulate("sine", step=0.02))
 
 
 # -- the paper's cases, as before ---------------------------------------------------------------------------------

@@ -17,7 +17,7 @@ from vesselpf.runner import run_command, simulate
 def test_a_master_step_the_fmus_refuse_stops_the_run_with_their_message():
     t0 = time.perf_counter()
     with pytest.raises(SimulationError) as info:
-        simulate("sine", step=2000.0, stop=2000.0, output_interval=2000.0)
+        simulate("sine", step=1e5, stop=1e5, output_interval=1e5)  # the issue's --step 100000
     assert time.perf_counter() - t0 < 30
     assert "fmi2DoStep failed at t = 0 s" in str(info.value) and "more than the bound of 100000" in str(info.value)
 

@@ -93,14 +93,14 @@ def test_zoh_loop_converges_to_the_reference(sine300):
 
 
 def test_convergence_study_reports_unstable_steps(sine300):
-    # with the commands expanded in the plant's velocities fixed steps up to 0.25 s run; 1 s blows up at t = 9 s
+    # with the commands expanded in the plant's velocities fixed steps up to 0.25 s run; 1 s blows up at t = 3 s
     rows = convergence(SINE, sine300, steps=(1.0, 0.04, 0.02), stop=30.0, engine="zoh")
     assert [r.complete for r in rows] == [False, True, True]
     assert "not finite" in rows[0].message
     assert rows[1].errors["position"] > rows[2].errors["position"]
     assert fitted_order(rows) > 1.0
     table = convergence_table(rows, settled_errors(sine300, 22.5))
-    assert table.count("\n") == len(rows) + 2 and "failed: at t = 9 s" in table
+    assert table.count("\n") == len(rows) + 2 and "failed: at t = 3 s" in table
 
 
 @pytest.mark.slow

@@ -2,12 +2,15 @@
 
 Commands in (``T_u_cmd``, ``T_r_cmd``), the thrust and rudder angle the hull receives out. Each channel is static
 (output = sat(command), direct feedthrough) or dynamic (a rate limit or a lag: the output is the channel's state,
-advanced exactly over each step with the command held). With every limit off (the start values) the FMU is the
-identity, bit for bit.
+advanced exactly over each step with the command held). The commands' velocity sensitivities (the controller's
+``dT_u_du_r`` ... ``dT_r_dr``, for the plant's expansion of the held commands) pass through a static channel whose
+command is inside its limits and are 0 otherwise. With every limit off (the start values) the FMU is the identity,
+bit for bit.
 """
 
 from vesselpf.fmu.shell import VesselFmu
 from vesselpf.model.actuators import LIMIT_PARAMETERS, ActuatorOutput, Actuators, limits_from_parameters
+from vesselpf.model.plant import SENSITIVITIES, SENSITIVITY_UNITS
 
 COMMANDS = ("T_u_cmd", "T_r_cmd")
 _THRUST, _RUDDER = ("T_u_cmd",), ("T_r_cmd",)
@@ -41,6 +44,9 @@ OUTPUTS = {
     "thrust_deficit": ("N", "T_u_cmd - T_u: the thrust asked for and not given", _THRUST, False),
 }
 _INDEX = {name: ActuatorOutput._fields.index(name) for name in OUTPUTS}
+#: sensitivity output -> its input (the controller's, per command)
+SENSITIVITY_INPUTS = {name: f"{name}_cmd" for name in SENSITIVITIES}
+_SENS_CMD = tuple(SENSITIVITY_INPUTS.values())
 
 
 class VesselActuators(VesselFmu):
@@ -64,6 +70,13 @@ class VesselActuators(VesselFmu):
         self._out = None  # cached outputs for the current inputs and state (None: to compute)
         for name, (unit, what, deps, discrete) in OUTPUTS.items():
             self.output(name, (lambda i=_INDEX[name]: self.outputs()[i]), unit, what, depends=deps, discrete=discrete)
+        for i, (name, cmd) in enumerate(SENSITIVITY_INPUTS.items()):
+            unit = SENSITIVITY_UNITS[name]
+            self.input(cmd, 0.0, unit, f"the controller's {name} (sensitivity of the command)")
+            channel = _RUDDER if name.startswith("dT_r") else _THRUST
+            what = f"{name} as the hull receives it: {cmd} through an unsaturated static channel, else 0"
+            self.output(name, (lambda i=i: self.sensitivities()[i]), unit, what, depends=(cmd, *channel))
+        self._sens = None
 
     def _law(self) -> Actuators:
         limits = limits_from_parameters(**{n: self.value(n) for n in LIMIT_PARAMETERS})
@@ -72,15 +85,15 @@ class VesselActuators(VesselFmu):
     def configure(self):
         self.act = self._law()
         self._state = (self.act.rudder, self.act.thrust)
-        self._out = None
+        self._out = self._sens = None
 
     def restored(self):
-        self._out = None
+        self._out = self._sens = None
         if self._config_error is None:
             self.act = self._law()
 
     def inputs_changed(self):
-        self._out = None
+        self._out = self._sens = None
 
     def outputs(self) -> ActuatorOutput:
         """The outputs at the current commands and state (cached until a command or the state changes)."""
@@ -88,6 +101,12 @@ class VesselActuators(VesselFmu):
             self.act.rudder, self.act.thrust = self._state
             self._out = self.act.outputs(*self.values(COMMANDS))
         return self._out
+
+    def sensitivities(self) -> tuple:
+        """The sensitivities passed on (cached until an input changes; they do not depend on the state)."""
+        if self._sens is None:
+            self._sens = self.act.sensitivities(*self.values(COMMANDS), self.values(_SENS_CMD))
+        return self._sens
 
     def step(self, t, dt):
         self.act.rudder, self.act.thrust = self._state

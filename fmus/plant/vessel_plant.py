@@ -8,7 +8,7 @@ of the controller acts inside the step instead of once per step (docs/master.md)
 from vesselpf.fmu.shell import VesselFmu, declare_hull, first_non_finite, hull_from
 from vesselpf.model.hull import SUPPLY_VESSEL
 from vesselpf.model.integrate import integrate
-from vesselpf.model.plant import SENSITIVITIES, STATE, feedback_rate, held_rhs
+from vesselpf.model.plant import SENSITIVITIES, SENSITIVITY_UNITS, STATE, feedback_rate, held_rhs
 
 INITIAL = ("x0", "y0", "psi0", "u0", "v0", "r0")
 
@@ -28,12 +28,13 @@ class VesselPlant(VesselFmu):
         self.input("T_r", 0.0, "rad", "rudder angle")
         self.input("V_x", 0.0, "m/s", "ocean current, inertial x component")
         self.input("V_y", 0.0, "m/s", "ocean current, inertial y component")
-        for name, unit, what in zip(
-            SENSITIVITIES,
-            ("N.s/m", "N.s/m", "N.s", "s"),
-            ("T_u per u_r", "T_u per v_r", "T_u per r", "T_r per r"),
-        ):
-            self.input(name, 0.0, unit, f"sensitivity of the command {what} (0: the command is held over the step)")
+        for name, what in zip(SENSITIVITIES, ("T_u per u_r", "T_u per v_r", "T_u per r", "T_r per r"), strict=True):
+            self.input(
+                name,
+                0.0,
+                SENSITIVITY_UNITS[name],
+                f"sensitivity of the command {what} (0: the command is held over the step)",
+            )
         declare_hull(self, SUPPLY_VESSEL)
         for name, unit, what in zip(
             INITIAL,

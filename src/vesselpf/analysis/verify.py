@@ -102,9 +102,8 @@ def zoh_loop(
     ``observer.predicted_step`` (``predict_observer``; else RK4 substeps of 0.01 s with its inputs held) and theta
     advances by ``Controller.advance_theta`` (``predict_pose``, substeps of at most ``theta_substep``) — as the FMUs
     do with the same parameters. With actuators in the case the plant gets the actuators' values (a dynamic
-    channel: its state, advanced exactly over the step with the command held, as the actuator FMU does) and no
-    sensitivities (the actuated systems do not wire them: a saturated command does not follow the velocities). On a
-    ControlError the result so far is returned with ``complete=False`` and the message names the time.
+    channel: its state, advanced exactly over the step with the command held, as the actuator FMU does) and the
+    sensitivities the actuators pass on (``Actuators.sensitivities``). On a ControlError the result so far is returned with ``complete=False`` and the message names the time.
     """
     dt = float(case.output_interval if output_interval is None else output_interval)
     if not (step > 0 and dt > 0 and stop > 0):
@@ -141,7 +140,9 @@ def zoh_loop(
         if act is not None:
             act.advance(out.T_u, out.T_r, step)
         meas = plant
-        sens = ctl.sensitivities(meas) if sensitivities and act is None else None
+        sens = ctl.sensitivities(meas) if sensitivities else None
+        if sens is not None and act is not None:
+            sens = act.sensitivities(out.T_u, out.T_r, sens)
         rate = feedback_rate(hull, sens) if sens else 0.0
         substep = min(plant_substep, 2.5 / rate) if rate > 0 else plant_substep
         plant = integrate(held_rhs(hull, T_u, T_r, loop.current(switched), sens, meas), plant, step, substep)

@@ -187,6 +187,19 @@ class Actuators:
             thrust_c - T_u,
         )
 
+    def sensitivities(self, thrust_c: float, delta_c: float, sens):
+        """The commands' velocity sensitivities (``plant.SENSITIVITIES``: three of the thrust, one of the rudder) as
+        the hull receives them: unchanged through a static channel whose command is inside its limits, else 0 (a
+        saturated command, or a channel's state, does not follow the velocities within a step). With the limits
+        off: ``sens`` itself."""
+        L = self.limits
+        thrust = not L.thrust_dynamic and L.thrust_min < thrust_c < L.thrust_max
+        rudder = not L.rudder_dynamic and abs(delta_c) < L.rudder_max
+        if thrust and rudder:
+            return tuple(sens)
+        zero = 0.0
+        return (*(sens[:3] if thrust else (zero, zero, zero)), sens[3] if rudder else zero)
+
     def advance(self, thrust_c: float, delta_c: float, dt: float) -> None:
         """Move the states over ``dt`` with both commands held (exact)."""
         L = self.limits

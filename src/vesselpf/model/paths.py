@@ -78,9 +78,10 @@ class SinePath(Path):
             for j in range(1, n // 2)
         )
         # the series converge geometrically: s(x)'s to round-off within ~18 terms (the rest is DFT noise, ~1e-15 m),
-        # x(s)'s as far as the initial guess needs before the Newton step (to 3e-8 m: the step squares that error)
+        # x(s)'s to 1e-12 of its size before the Newton step (1e-9 left 2e-12 m in point() and V rises of 6e-19 m^2
+        # in the reference, beyond round-off: tests/test_verify.py)
         self._a = _leading(self._a, 1e-15)
-        self._b = _leading(self._b, 1e-9)
+        self._b = _leading(self._b, 1e-12)
         self.x_end = float(x_end)
         self.length = self.arc_length(self.x_end)
         # constants of point(), each the same product as in the formulas it replaces (identical bits)

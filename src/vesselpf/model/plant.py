@@ -13,6 +13,8 @@ from .hull import Vec3, Vessel
 STATE = ("x", "y", "psi", "u_r", "v_r", "r")
 #: first-order dependence of the commands on the plant's velocities at the CG (controller outputs, plant inputs)
 SENSITIVITIES = ("dT_u_du_r", "dT_u_dv_r", "dT_u_dr", "dT_r_dr")
+#: their units (command per velocity)
+SENSITIVITY_UNITS = dict(zip(SENSITIVITIES, ("N.s/m", "N.s/m", "N.s", "s"), strict=True))
 
 
 def kinematics(u, v, psi, Vx, Vy, ops=math):

@@ -63,12 +63,13 @@ LOOP = Topology(
 #: stable with fixed 2 s steps in its settled phase)
 STEP_CONTROL = {"tolerance": 2e-3, "relative_tolerance": 2e-2, "max_step": 0.5}
 #: the closed loop with the steering gear and propulsion between controller and hull: the controller's commands
-#: T_u, T_r go to the actuators' T_u_cmd, T_r_cmd, and the actuators' actual T_u, T_r to the plant
+#: T_u, T_r (and their sensitivities) go to the actuators' T_u_cmd, T_r_cmd (dT_..._cmd), and the actuators' actual
+#: T_u, T_r (and the sensitivities they pass on) to the plant
 ACTUATED_LOOP = Topology(
     LOOP.components[:3] + (("actuators", "actuators"),) + LOOP.components[3:],
     tuple(w for w in LOOP.wires if w.start != "controller" or w.end != "plant")
-    + (Wire("controller", "T_u", "actuators", "T_u_cmd"), Wire("controller", "T_r", "actuators", "T_r_cmd"))
-    + _same("actuators", "plant", ("T_u", "T_r")),
+    + tuple(Wire("controller", n, "actuators", f"{n}_cmd") for n in ("T_u", "T_r") + SENSITIVITIES)
+    + _same("actuators", "plant", ("T_u", "T_r") + SENSITIVITIES),
 )
 
 CASES: dict[str, CaseSystem] = {
