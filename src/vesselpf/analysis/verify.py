@@ -103,7 +103,8 @@ def zoh_loop(
     advances by ``Controller.advance_theta`` (``predict_pose``, substeps of at most ``theta_substep``) — as the FMUs
     do with the same parameters. With actuators in the case the plant gets the actuators' values (a dynamic
     channel: its state, advanced exactly over the step with the command held, as the actuator FMU does) and the
-    sensitivities the actuators pass on (``Actuators.sensitivities``). On a ControlError the result so far is returned with ``complete=False`` and the message names the time.
+    sensitivities they pass on (``Actuators.sensitivities``). On a ControlError the result so far is returned with
+    ``complete=False`` and the message names the time.
     """
     dt = float(case.output_interval if output_interval is None else output_interval)
     if not (step > 0 and dt > 0 and stop > 0):
