@@ -34,12 +34,14 @@ MONOLITHIC = {
     ),
     "zigzag": (("BDF", 1e-4), ("BDF", 3e-5), ("BDF", 1e-5), ("Radau", 1e-3), ("Radau", 3e-4), ("LSODA", 1e-7)),
 }
+#: the cases with actuator limits (issue 11): their default runs against their accurate reference
+LIMITED = ("sine-limited", "zigzag-limited")
 
 
 def jobs(quick: bool) -> list:
     """(label, task, arguments) of every measurement; ``quick``: one solve per case, 100 s in libcosim."""
-    out = [(f"reference {c}", "reference", {"case": c}) for c in MONOLITHIC]
-    out += [(f"adaptive {c}", "adaptive", {"case": c}) for c in MONOLITHIC]
+    out = [(f"reference {c}", "reference", {"case": c}) for c in (*MONOLITHIC, *LIMITED)]
+    out += [(f"adaptive {c}", "adaptive", {"case": c}) for c in (*MONOLITHIC, *LIMITED)]
     out.append(("adaptive sine instrumented", "adaptive", {"case": "sine", "instrument": True}))
     out += [
         (f"monolithic {c} {m} {tol:g}", "monolithic", {"case": c, "method": m, "rtol": tol, "atol": tol})
@@ -113,6 +115,16 @@ def _target_rows(R: dict) -> list:
                 f"{best['method']} {best['rtol']:g}: {best['cpu_s']:.2f} s ({best['pivot_position_m']:.3g} m); "
                 f"ratio {a['cpu_s'] / best['cpu_s']:.2f} | {'yes' if ok else 'no'} |"
             )
+    for case in LIMITED:
+        a = R.get(f"adaptive {case}", {})
+        if "cpu_s" not in a:
+            L.append(f"| {case} default run | failed: {a.get('failed', '')[:100]} | no |")
+            continue
+        ok = a["rtf_cpu"] >= 1000 and a["pivot_position_m"] <= 0.1
+        L.append(
+            f"| {case}: >= 1000x real time (CPU) within 0.1 m of the monolithic solution | {a['rtf_cpu']:.0f}x "
+            f"({a['cpu_s']:.2f} s, {a['steps']} steps), {a['pivot_position_m']:.3g} m | {'yes' if ok else 'no'} |"
+        )
     f = R.get("fixed 0.02", {})
     if "us_per_step_cpu" in f:
         L.append(

@@ -44,7 +44,9 @@ def altered(tmp_path_factory):
 def expected_u(gain: float) -> float:
     f = generalized_force(SUPPLY_VESSEL, 3e5, 0.0)
     force = (gain * f[0], f[1], f[2])
-    return integrate(lambda s: plant_rhs(SUPPLY_VESSEL, s, force, (0.0, 0.0)), (0.0,) * 6, 2.0, 0.05)[3]
+    return integrate(lambda s: plant_rhs(SUPPLY_VESSEL, s, force, (0.0, 0.0)), (0.0,) * 6, 2.0, 0.1)[
+        3
+    ]  # max_substep 0.1 s
 
 
 def test_module_names_differ(built_fmus, altered):

@@ -4,23 +4,27 @@ processes, as pythonfmu 0.7.0 instances freed by this harness corrupt the heap f
 
 from __future__ import annotations
 
+import re
 import time
 
 import pytest
 
-#: a doStep over this long must be refused (1e8 RK4 substeps of 0.01 s), and quickly
+#: a doStep over this long must be refused (1e7 RK4 substeps of the plant's 0.1 s, 2e6 of theta's 0.5 s), and quickly
 HUGE_STEP = 1e6
 
 
 @pytest.mark.parametrize("key", ["plant", "observer", "controller"])
 def test_a_step_beyond_the_work_bound_is_refused_at_once(built_fmus, open_fmu, key):
     fmu = open_fmu(built_fmus[key])
-    fmu.initialize()
+    # the observer's default step is closed-form (its pose carried along: no substeps); held, it integrates by RK4
+    fmu.initialize(**({"predict_pose": 0} if key == "observer" else {}))
     t0 = time.perf_counter()
     assert fmu.step(HUGE_STEP) == 2  # fmi2Discard
     assert time.perf_counter() - t0 < 5
     (msg,) = fmu.errors()
-    assert "step size = 1000000.0 s needs 1e+08 RK4 substeps" in msg and "more than the bound of 100000" in msg
+    m = re.search(r"step size = 1000000.0 s needs (\S+) RK4 substeps of at most max_substep = (\S+) s", msg)
+    assert m and float(m[1]) == pytest.approx(HUGE_STEP / float(m[2])) and float(m[1]) > 1e5, msg
+    assert "more than the bound of 100000" in msg
     assert fmu.step(0.02) == 0  # the instance goes on with a sensible step
 
 

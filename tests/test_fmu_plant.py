@@ -50,9 +50,9 @@ def test_hull_parameters_are_used(built_fmus, open_fmu):
     fmu.set(T_u=1e5, T_r=0.1)
     assert fmu.step(1.0) == 0
     want = integrate(
-        lambda s: plant_rhs(hull, s, generalized_force(hull, 1e5, 0.1), (0.0, 0.0)), (0, 0, 0, 1.0, 0, 0), 1.0, 0.05
+        lambda s: plant_rhs(hull, s, generalized_force(hull, 1e5, 0.1), (0.0, 0.0)), (0, 0, 0, 1.0, 0, 0), 1.0, 0.1
     )
-    assert fmu.get(*STATE) == list(want)  # max_substep 0.05 by default
+    assert fmu.get(*STATE) == list(want)  # max_substep 0.1 by default
 
 
 def test_expanded_commands_within_the_step(built_fmus, open_fmu):

@@ -18,7 +18,7 @@ from vesselpf.cases import CASES, ZIGZAG_CORNER
 from vesselpf.runner import simulate
 from vesselpf.ssp import systems
 from vesselpf.ssp.standard import SSD_NAME
-from vesselpf.ssp.write import Experiment, write_archive
+from vesselpf.ssp.write import Experiment, Wire, write_archive
 
 TOL = 0.01  # [m] the issue's bound on the path errors
 RATE_ROUNDING = 1e-12  # relative: the recorded angles' difference over dt rounds the gear's exact R by ~1e-15
@@ -59,14 +59,45 @@ def test_identity_actuators_give_bit_identical_results_over_the_whole_run(built_
 
 
 # -- the paper's cases, as before ---------------------------------------------------------------------------------
+#: the FMU settings of 7ce72dc, before issue 13's inter-sample options (docs/master.md): RK4 substeps of 0.01 s, the
+#: observer's pose held over a step; and the plant's sensitivity inputs fed through a factor 0 (the plain hold)
+PLAIN_HOLD = {"plant.max_substep": 0.01, "controller.max_substep": 0.01, "observer.predict_pose": 0}
+
+
+def plain_hold_system(built_fmus, dest: Path, name: str) -> Path:
+    """The paper's case ``name`` at a fixed step of 0.02 s with the commands held plainly over each step."""
+    from vesselpf.model.plant import SENSITIVITIES
+
+    system = systems.CASES[name]
+    wires = tuple(
+        Wire(w.start, w.start_connector, w.end, w.end_connector, 0.0)
+        if w.end == "plant" and w.end_connector in SENSITIVITIES
+        else w
+        for w in system.topology.wires
+    )
+    exp = system.experiment
+    case = systems.CaseSystem(
+        f"{name}-plain-hold",
+        systems.Topology(system.topology.components, wires),
+        Experiment(exp.stop, 0.02, exp.output_interval),
+        "the paper's case with the plain hold (test)",
+    )
+    folder = systems.case_folder(name)
+    mds = systems.model_descriptions(built_fmus)
+    files = {SSD_NAME: systems.case_ssd(case, mds, folder)}
+    files.update({p.name: p.read_bytes() for p in sorted(folder.glob("*.ssv"))})
+    return write_archive(dest / f"{name}-plain-hold.ssp", files, systems.case_fmus(case, built_fmus, mds))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["sine", "zigzag"])
-def test_the_paper_cases_give_the_results_of_before(name):
-    """Samples of the paper's cases recorded at 7ce72dc (before the actuators and the boost option): the same at the
-    same macro step (measured bit-identical on this machine; 1e-9 leaves room for another libm)."""
+def test_the_paper_cases_give_the_results_of_before(name, built_fmus, tmp_path):
+    """Samples of the paper's cases recorded at 7ce72dc (before the actuators, the boost option and issue 13's
+    inter-sample options): the same at the same macro step with the settings of then (:data:`PLAIN_HOLD`; 1e-9 leaves
+    room for another libm and for SinePath's truncated series, which move its points by round-off, <= 2e-12 m)."""
     doc = json.loads((Path(__file__).parent / "data" / "paper_results_7ce72dc.json").read_text())
     before = doc["cases"][name]
-    r = simulate(name)
+    r = simulate(str(plain_hold_system(built_fmus, tmp_path, name)), parameters=PLAIN_HOLD)
     idx = [int(np.argmin(np.abs(r.time - t))) for t in before["time"]]
     np.testing.assert_array_equal(r.time[idx], before["time"])
     for col in doc["columns"]:
@@ -96,7 +127,8 @@ def assert_within_limits(res, limits):
 @pytest.mark.slow
 def test_sine_limited_full_run(limited):
     r, case = limited["sine-limited"], CASES["sine-limited"]
-    assert r.complete and r.time[-1] == pytest.approx(case.stop_time) and r.step == case.step
+    assert r.complete and r.time[-1] == pytest.approx(case.stop_time)
+    assert r.step is None and max(r.step_log.sizes) <= 0.25  # the case's error-controlled steps (docs/master.md)
     assert_within_limits(r, case.actuator_limits)
     s = summarize(r, tol=TOL)
     print(f"last 100 s: {s.last_window:.3g} m; below {TOL} m for good from t = {s.settled} s")
@@ -125,11 +157,11 @@ def test_zigzag_limited_full_run(limited):
 
 
 def test_the_sampled_loop_is_the_co_simulation_of_a_limited_case():
-    """verify.zoh_loop with the actuator law gives the FMU run of sine-limited bit for bit (60 s)."""
+    """verify.zoh_loop with the actuator law gives the FMU run of sine-limited bit for bit (60 s, fixed step)."""
     from vesselpf.analysis.verify import zoh_loop
 
     case = CASES["sine-limited"]
-    fmu, loop = simulate("sine-limited", stop=60.0), zoh_loop(case, case.step, 60.0)
+    fmu, loop = simulate("sine-limited", step=case.step, stop=60.0), zoh_loop(case, case.step, 60.0)
     for name in (
         "plant.x",
         "plant.y",

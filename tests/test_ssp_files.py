@@ -85,7 +85,8 @@ def test_structure_is_in_the_interoperable_subset_and_wired(case):
         "ddVy_known",
     }
     assert {v for s, v, e, _ in wiring if s == "plant" and e == "observer"} == {"x", "y", "psi", "u_r", "v_r", "r"}
-    assert {v for s, v, e, _ in wiring if s == "controller" and e == "plant"} == {"T_u", "T_r", *SENSITIVITIES}
+    to_plant = {v for s, v, e, _ in wiring if s == ("actuators" if actuated else "controller") and e == "plant"}
+    assert to_plant == {"T_u", "T_r", *SENSITIVITIES}
     for comp in root.iter("{*}Component"):  # ParameterBindings after the Connectors
         tags = [etree.QName(ch).localname for ch in comp]
         assert tags.index("ParameterBindings") > tags.index("Connectors")

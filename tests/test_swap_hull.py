@@ -203,7 +203,7 @@ def test_reference_point_moved_to_the_cg_by_the_adapter(hulls, ours, our_run, tm
     notes: list[str] = []
     ssp = swap_hull(hulls["tr"], parse_mapping(data, "ref.toml"), VESSEL_SSV, tmp_path / "ref.ssp", "sine", ours, notes)
     assert not any("not defined after initialization" in n for n in notes)  # the C hull defines them in init
-    res = run(ssp, stop=STOP)
+    res = run(ssp, step=SINE.step, stop=STOP)  # our_run's fixed step
     _converged(res)
     assert np.allclose(res.columns["adapter.x"], our_run.columns["plant.x"], atol=1e-6)
     assert np.allclose(res.columns["adapter.v_r"], our_run.columns["plant.v_r"], atol=1e-8)

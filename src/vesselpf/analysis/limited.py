@@ -43,9 +43,11 @@ def _settled(t: np.ndarray, e: np.ndarray, tol: float, end: float) -> float:
 
 def summarize(result, corner: float | None = None, tol: float = 0.01, window: float = 100.0) -> LimitedRun:
     """:class:`LimitedRun` of ``result`` (a :class:`vesselpf.master.Result` or a reference result); ``corner``:
-    the arc length of a path corner (the zig-zag's), whose crossing splits the run."""
+    the arc length of a path corner (the zig-zag's), whose crossing splits the run. Without an actuators component
+    the hull receives the controller's commands, and those are summarized."""
     t = np.asarray(result.time, dtype=float)
-    T_r, T_u = np.asarray(result["actuators.T_r"]), np.asarray(result["actuators.T_u"])
+    act = "actuators" if "actuators.T_r" in result.columns else "controller"
+    T_r, T_u = np.asarray(result[f"{act}.T_r"]), np.asarray(result[f"{act}.T_u"])
     e = np.maximum(np.abs(result["controller.x_bp"]), np.abs(result["controller.y_bp"]))
     rate = np.abs(np.diff(T_r)) / np.diff(t)
     fields = dict(

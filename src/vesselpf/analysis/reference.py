@@ -36,6 +36,7 @@ from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, Radau
 from scipy.optimize import brentq
 
 from ..cases import CaseStudy
+from ..model.actuators import Actuators
 from ..model.control import ControlError, Controller, Sensitivity, output_items
 from ..model.hull import PivotModel, cg_to_point, point_to_cg
 from ..model.observer import estimate, initial_state, lyapunov_W
@@ -262,7 +263,8 @@ class ClosedLoop:
             put("controller.theta", s[10])
             for name, value in output_items(out):
                 put("controller." + name, value)
-            for name, value in zip(Sensitivity._fields, self.controllers[mode.piece].sensitivities(meas)):
+            sens = self.controllers[mode.piece].sensitivities(meas)
+            for name, value in zip(Sensitivity._fields, sens):
                 put("controller." + name, value)
             cur = self.current(mode.switched)
             put("current.V_x", cur[0])
@@ -272,6 +274,9 @@ class ClosedLoop:
             put("observer.W", lyapunov_W(self.obs_gains, (s[6], s[7], s[8], s[9]), meas[0], meas[1], *cur))
             if self.act is not None:
                 for name, value in self.act.outputs(self, s, out, mode)._asdict().items():
+                    put("actuators." + name, value)
+                passed = Actuators(self.act.limits).sensitivities(out.T_u, out.T_r, sens)
+                for name, value in zip(Sensitivity._fields, passed):
                     put("actuators." + name, value)
         return {k: np.asarray(v, dtype=float) for k, v in cols.items()}
 

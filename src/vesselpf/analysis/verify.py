@@ -82,6 +82,19 @@ def snapshot_build(case: CaseStudy, dest) -> tuple[str, str]:
     return str(target), src
 
 
+def _plant_step(hull, plant, out, act, sens, current, step: float, max_substep: float):
+    """The plant FMU's doStep: the commands (through the actuators, whose state advances too) held over ``step``,
+    expanded in the velocities by the sensitivities they pass on, RK4 substeps kept stable for that feedback."""
+    T_u, T_r = act.actual(out.T_u, out.T_r) if act is not None else out[:2]
+    if act is not None:
+        if sens is not None:
+            sens = act.sensitivities(out.T_u, out.T_r, sens)
+        act.advance(out.T_u, out.T_r, step)
+    rate = feedback_rate(hull, sens) if sens else 0.0
+    substep = min(max_substep, 2.5 / rate) if rate > 0 else max_substep
+    return integrate(held_rhs(hull, T_u, T_r, current, sens, plant), plant, step, substep)
+
+
 def zoh_loop(
     case: CaseStudy,
     step: float,
@@ -137,16 +150,9 @@ def zoh_loop(
         except ControlError as exc:
             ok, message = False, f"control law undefined at t = {t:.6g} s: {exc}"
             break
-        T_u, T_r = act.actual(out.T_u, out.T_r) if act is not None else out[:2]
-        if act is not None:
-            act.advance(out.T_u, out.T_r, step)
         meas = plant
         sens = ctl.sensitivities(meas) if sensitivities else None
-        if sens is not None and act is not None:
-            sens = act.sensitivities(out.T_u, out.T_r, sens)
-        rate = feedback_rate(hull, sens) if sens else 0.0
-        substep = min(plant_substep, 2.5 / rate) if rate > 0 else plant_substep
-        plant = integrate(held_rhs(hull, T_u, T_r, loop.current(switched), sens, meas), plant, step, substep)
+        plant = _plant_step(hull, plant, out, act, sens, loop.current(switched), step, plant_substep)
         if predict_observer:
             obs = predicted_step(k, obs, *meas, step)
         else:

@@ -62,6 +62,11 @@ LOOP = Topology(
 #: longest step is the output interval (the loop, with the commands' velocity feedback closed inside the plant, ran
 #: stable with fixed 2 s steps in its settled phase)
 STEP_CONTROL = {"tolerance": 2e-3, "relative_tolerance": 2e-2, "max_step": 0.5}
+#: ... of the limited cases: the same tolerances, steps of at most 0.25 s. Through a rate-limited steering gear the
+#: rudder does not follow the yaw rate within a step (its sensitivity is 0), so the boosted yaw loop is sampled at
+#: the macro step: at 0.5 s it settled into a 0.47 m limit cycle before the zig-zag's corner, at 0.25 s and below
+#: the errors settle as at 0.02 s (measured; docs/master.md)
+STEP_CONTROL_LIMITED = {**STEP_CONTROL, "max_step": 0.25}
 #: the closed loop with the steering gear and propulsion between controller and hull: the controller's commands
 #: T_u, T_r (and their sensitivities) go to the actuators' T_u_cmd, T_r_cmd (dT_..._cmd), and the actuators' actual
 #: T_u, T_r (and the sensitivities they pass on) to the plant
@@ -90,14 +95,14 @@ CASES: dict[str, CaseSystem] = {
         CaseSystem(
             "sine-limited",
             ACTUATED_LOOP,
-            Experiment(stop=1200.0, step=0.02, output_interval=0.5),
+            Experiment(stop=1200.0, step=0.02, output_interval=0.5).with_step_control(**STEP_CONTROL_LIMITED),
             "the paper's sine case with the supply vessel's rudder and thrust limits and gains for them "
             "(docs/actuators.md, docs/saturation-design.md)",
         ),
         CaseSystem(
             "zigzag-limited",
             ACTUATED_LOOP,
-            Experiment(stop=800.0, step=0.02, output_interval=0.5),
+            Experiment(stop=800.0, step=0.02, output_interval=0.5).with_step_control(**STEP_CONTROL_LIMITED),
             "the paper's zig-zag case with the supply vessel's rudder and thrust limits and gains for them "
             "(docs/actuators.md, docs/saturation-design.md)",
         ),
