@@ -10,6 +10,7 @@ actuators the rudder, rudder-rate and thrust extremes and the zig-zag's corner a
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import time
@@ -41,7 +42,7 @@ def measure(name: str) -> dict:
         "min_C_r": float(np.min(c["controller.C_r"])),
     }
     s = summarize(r, ZIGZAG_CORNER if "zigzag" in name else None, tol=0.01)
-    out.update({k: float(v) for k, v in s._asdict().items()})
+    out.update({k: float(v) for k, v in dataclasses.asdict(s).items()})
     out["max_rudder_deg"], out["max_rudder_rate_deg_s"] = np.degrees(s.max_rudder), np.degrees(s.max_rudder_rate)
     return out
 
