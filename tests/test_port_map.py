@@ -148,3 +148,16 @@ def test_start_quantities_over_ground(ship, mds):
     assert p["current_speed"] == pytest.approx(math.hypot(vx, vy))  # start values of the inputs: the case's current
     assert p["current_direction"] == pytest.approx(math.degrees(math.atan2(vy, vx)))
     assert p["wind_speed"] == 0.0
+
+
+def test_a_swapped_system_steps_no_longer_than_the_plain_hold_nor_its_case():
+    """A hull without our sensitivity inputs holds the commands plainly: steps of at most 1.6 / (k1 + k1_boost),
+    and never longer than the case's own longest step (0.25 s for the limited cases, docs/master.md)."""
+    from vesselpf.cases import CASES
+    from vesselpf.hulls.swap import _swapped_experiment
+    from vesselpf.ssp.systems import CASES as SYSTEMS
+
+    sine = dict(_swapped_experiment(SYSTEMS["sine"].experiment, CASES["sine"]).step_control)
+    assert sine["max_step"] == pytest.approx(1.6 / 40.0) and sine["tolerance"] == 2e-3
+    limited = dict(_swapped_experiment(SYSTEMS["sine-limited"].experiment, CASES["sine-limited"]).step_control)
+    assert limited["max_step"] == 0.25 < 1.6 / (CASES["sine-limited"].gains.k1 + CASES["sine-limited"].gains.k1_boost)

@@ -118,6 +118,13 @@ def zoh_step_ceiling(case: CaseStudy) -> float:
     return 1.6 / (case.gains.k1 + case.gains.k1_boost)
 
 
+def _swapped_experiment(experiment, case: CaseStudy):
+    """The case's experiment with steps no longer than the plain hold's ceiling (nor than the case's own)."""
+    ceiling = zoh_step_ceiling(case)
+    own = dict(experiment.step_control).get("max_step")
+    return experiment.with_step_control(max_step=ceiling if own is None else min(own, ceiling))
+
+
 def _swapped_wires(plan: SwapPlan, topology) -> list[Wire]:
     """The case's connections with every end at our plant moved to their port (and its unit transformation), or,
     with the adapter, their outputs into the adapter and the adapter's outputs where our plant's went."""
@@ -203,7 +210,7 @@ def system_files(plan: SwapPlan, case: CaseStudy, our_mds: dict[str, object]) ->
         components,
         _swapped_wires(plan, system.topology),
         units,
-        system.experiment.with_step_control(max_step=zoh_step_ceiling(case)),
+        _swapped_experiment(system.experiment, case),
         tool="swap-hull",
     )
     for fname, data in files.items():
