@@ -210,6 +210,7 @@ def _actuators(axes, f: Figure) -> None:
     a0.semilogy(t, np.abs(f["controller.y_bp"]), label=r"$|y_{b/p}|$")
     a0.axhline(0.01, color="k", ls=":", lw=1, label="0.01 m")
     a0.set(ylabel="path error [m]", title=f"{f.title}path errors and the actuators against their limits")
+    a0.set_ylim(bottom=1e-12)  # below that: round-off, and exact zeros on the straight legs
     a0.legend(loc="upper right", ncol=3, fontsize=8)
     deg = 180.0 / math.pi
     a1.plot(t, f["actuators.T_r"] * deg, "C2", label="rudder angle (actuators.T_r)")
