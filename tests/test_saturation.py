@@ -188,3 +188,15 @@ def test_lyapunov_function_decreases_on_the_nominal_error_dynamics():
         damping = G.k1 * r_t**2 + G.k1_boost * _sech2_layer(p_t, w) * r_t * G.r_layer * math.tanh(r_t / G.r_layer)
         assert Vdot == pytest.approx(-damping, rel=1e-9, abs=1e-22)
         assert -damping <= -G.k1 * r_t**2
+
+
+def test_the_sampling_item_uses_the_case_s_longest_macro_step():
+    """The limited cases run on error-controlled steps of at most 0.25 s: that, not the fixed stepSize of 0.02 s, is
+    the sampling the check tests."""
+    from vesselpf.analysis.conditions import evaluate_conditions
+    from vesselpf.cases import CASES
+
+    case = CASES["sine-limited"]
+    assert (case.step, case.longest_step) == (0.02, 0.25)
+    got = evaluate_conditions(case).actuators["sampling"]
+    assert got == pytest.approx((case.gains.k1 + case.gains.k1_boost) * 0.25)

@@ -47,6 +47,8 @@ class CaseStudy:
     #: '<component>.<variable>' -> the file (or 'override') its value came from
     origins: Mapping[str, str] = field(default_factory=dict)
     source: str = ""
+    #: the default run's longest macro step [s]: the error-controlled steps' max_step, None for a fixed ``step``
+    longest_step: float | None = None
 
     # -- reading the values ----------------------------------------------------------------------------------------
     def value(self, component: str, variable: str) -> float:
@@ -204,6 +206,7 @@ def load_case(system, name: str | None = None) -> CaseStudy:
         float(spec.output_interval or spec.step),
         origins,
         spec.location,
+        spec.step_control.max_step if spec.step_control is not None else None,
     )
 
 

@@ -131,7 +131,7 @@ def evaluate_conditions(case: CaseStudy, results_csv: str | None = None, path: P
     if not limits.ideal:  # the theorem assumes exact actuators: test the gains against the limits
         from .saturation import compatibility
 
-        comp = compatibility(case.hull, case.gains, limits, kappa_max, V_max, case.step)
+        comp = compatibility(case.hull, case.gains, limits, kappa_max, V_max, case.longest_step or case.step)
         actuators = comp.numbers
         w.update(comp.warnings)
     return Conditions(

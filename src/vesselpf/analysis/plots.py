@@ -178,7 +178,11 @@ def _steps(axes, f: Figure) -> None:
     axes[0].legend(loc="lower right")
     axes[1].semilogy(t, np.maximum(e, 1e-12), "C2", lw=0.8)
     axes[1].axhline(1.0, color="k", lw=0.8)
-    axes[1].set(xlabel="t [s]", ylabel="error estimate e", ylim=(1e-4, 3.0))
+    axes[1].set(ylabel="error estimate e", ylim=(1e-4, 3.0))
+    # time linear over the first second (the spin-up's small steps), logarithmic after it
+    axes[1].set_xscale("symlog", linthresh=1.0, linscale=0.5)
+    axes[1].set_xlim(0.0, max(float(t[-1] + h[-1]), 1.0))
+    axes[1].set_xlabel("t [s] (linear to 1 s, logarithmic after)")
 
 
 def _has_steps(result) -> bool:

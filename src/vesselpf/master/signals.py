@@ -84,11 +84,11 @@ class RunSignals:
                 return (
                     f"component '{site.component}': {site.call} exceeded the wall-clock limit of "
                     f"{self.limit:g} s at t = {site.time:.6g} s (it had not returned {self.grace:g} s later; "
-                    f"run stopped; last recorded row kept)"
+                    f"run stopped; the rows recorded so far are kept)"
                 )
             return (
                 f"the run exceeded the wall-clock limit of {self.limit:g} s at t = {site.time:.6g} s "
-                f"(checked after {site.call}; run stopped; last recorded row kept)"
+                f"(checked after {site.call}; run stopped; the rows recorded so far are kept)"
             )
         return message
 
