@@ -47,3 +47,12 @@ def test_a_state_of_another_format_is_refused(built_fmus, open_fmu):
     refused = f"a state of format {STATE_FORMAT + 1}, not this GuidanceController's format {STATE_FORMAT}"
     assert any(refused in m for m in ctl.errors()), ctl.errors()
     assert ctl.step(0.02) == 0  # unchanged and usable
+
+
+@pytest.mark.parametrize("key", ["observer", "controller"])
+def test_a_negative_transfer_delay_is_refused_and_named(built_fmus, open_fmu, key):
+    fmu = open_fmu(built_fmus[key])
+    fmu.initialize(transfer_delay=-0.02)
+    assert fmu.step(0.02) == 2
+    errors = fmu.errors()
+    assert len(errors) == 1 and "transfer_delay = -0.02 must be finite and non-negative" in errors[0], errors

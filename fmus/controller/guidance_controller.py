@@ -175,14 +175,7 @@ class GuidanceController(VesselFmu):
             "while integrating theta; 0: hold it (docs/master.md)",
             integer=True,
         )
-        self.parameter(
-            "transfer_delay",
-            0.0,
-            "s",
-            "known delay of the measured inputs in the host (one macro step in libcosim and ecos, 0 in vesselpf's "
-            "master): inputs older than the current communication point are carried forward over it by the hull "
-            "model under the commands in force before the law is evaluated (docs/interoperability.md)",
-        )
+        self.declare_transfer_delay("the hull model under the commands in force before the law is evaluated")
 
     def _build(self) -> Controller:
         options = {arg: self.value(name) for name, arg in SINE.items()}
@@ -197,9 +190,7 @@ class GuidanceController(VesselFmu):
         h = self.value("max_substep")
         if not h > 0:
             raise ValueError(f"parameter max_substep = {h!r} must be positive")
-        delay = self.value("transfer_delay")
-        if not (delay >= 0 and math.isfinite(delay)):
-            raise ValueError(f"parameter transfer_delay = {delay!r} must be finite and non-negative")
+        self.transfer_delay()
         self._theta = float(self.value("theta0"))
         self._out = None
 

@@ -5,7 +5,6 @@ Over a step the measured pose is carried along by the kinematics at the held vel
 substeps with every input held).
 """
 
-import math
 from dataclasses import fields
 
 from vesselpf.fmu.shell import VesselFmu, first_non_finite
@@ -82,14 +81,7 @@ class CurrentObserver(VesselFmu):
             "and current estimate (closed form); 0: hold it (RK4 substeps of 0.01 s)",
             integer=True,
         )
-        self.parameter(
-            "transfer_delay",
-            0.0,
-            "s",
-            "known delay of the measured inputs in the host (one macro step in libcosim and ecos, 0 in vesselpf's "
-            "master): inputs older than the current communication point are carried forward over it by the "
-            "kinematics before the rates are evaluated (docs/interoperability.md)",
-        )
+        self.declare_transfer_delay("the kinematics before the rates are evaluated")
         self.gains = defaults
         self._state = initial_state(*self.values(("x", "y")))
         self._rates = None  # cached rate outputs for the current inputs and state (None: to compute)
@@ -126,9 +118,7 @@ class CurrentObserver(VesselFmu):
 
     def configure(self):
         self.gains = ObserverGains(**{n: self.value(n) for n in GAINS}).validate()
-        delay = self.value("transfer_delay")
-        if not (delay >= 0 and math.isfinite(delay)):
-            raise ValueError(f"parameter transfer_delay = {delay!r} must be finite and non-negative")
+        self.transfer_delay()
         bad = first_non_finite(zip(("x", "y"), self.values(("x", "y"))))
         if bad:
             raise ValueError(f"input {bad} is not finite: the estimate starts at the measured position")

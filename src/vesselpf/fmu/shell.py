@@ -284,6 +284,24 @@ class VesselFmu(Fmi2Slave):
         transfers values afterwards (libcosim, ecos) reads the outputs of a step before it sets the new inputs."""
         return self._inputs_at < self._now
 
+    def declare_transfer_delay(self, carried_by: str) -> None:
+        """The ``transfer_delay`` parameter [s] of a shell that carries stale inputs forward (``carried_by``: how)."""
+        self.parameter(
+            "transfer_delay",
+            0.0,
+            "s",
+            "known delay of the measured inputs in the host (one macro step in libcosim and ecos, 0 in vesselpf's "
+            f"master): inputs older than the current communication point are carried forward over it by {carried_by} "
+            "(docs/interoperability.md)",
+        )
+
+    def transfer_delay(self) -> float:
+        """The ``transfer_delay`` parameter, checked (at configure): finite and non-negative."""
+        delay = self.value("transfer_delay")
+        if not (delay >= 0 and math.isfinite(delay)):
+            raise ValueError(f"parameter transfer_delay = {delay!r} must be finite and non-negative")
+        return delay
+
     def _get_output(self, name: str, getter: Callable[[], float]) -> float:
         """Value of an output; on failure or a non-finite value: log once, return its last good value."""
         if self._config_error is not None:  # already logged; the model was never configured
