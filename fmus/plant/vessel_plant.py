@@ -8,7 +8,7 @@ of the controller acts inside the step instead of once per step (docs/master.md)
 from vesselpf.fmu.shell import VesselFmu, declare_hull, first_non_finite, hull_from
 from vesselpf.model.hull import SUPPLY_VESSEL
 from vesselpf.model.integrate import integrate
-from vesselpf.model.plant import SENSITIVITIES, SENSITIVITY_UNITS, STATE, feedback_rate, held_rhs
+from vesselpf.model.plant import SENSITIVITIES, SENSITIVITY_UNITS, STATE, held_rhs, stable_substep
 
 INITIAL = ("x0", "y0", "psi0", "u0", "v0", "r0")
 
@@ -82,9 +82,7 @@ class VesselPlant(VesselFmu):
         hull, current = self.hull, (self.value("V_x"), self.value("V_y"))
         sens = self.values(SENSITIVITIES)
         rhs = held_rhs(hull, self.value("T_u"), self.value("T_r"), current, sens, self._state)
-        rate = feedback_rate(hull, sens)  # the commands' velocity feedback is stiff: keep RK4 stable (|rate h| < 2.78)
-        substep = min(self.value("max_substep"), 2.5 / rate) if rate > 0 else self.value("max_substep")
-        new = integrate(rhs, self._state, dt, substep)
+        new = integrate(rhs, self._state, dt, stable_substep(hull, sens, self.value("max_substep")))
         bad = first_non_finite(zip(STATE, new))
         if bad:
             return f"state {bad} after the step is not finite (a smaller step may help)"

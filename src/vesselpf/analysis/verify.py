@@ -28,7 +28,7 @@ from ..model.control import ControlError, Controller
 from ..model.guidance import current_in_path_frame, wrap_angle
 from ..model.integrate import integrate
 from ..model.observer import estimate, initial_state, observer_rhs, predicted_step
-from ..model.plant import feedback_rate, held_rhs
+from ..model.plant import held_rhs, stable_substep
 from .reference import ClosedLoop, Mode, ReferenceResult, ReferenceSolveError, solve_reference
 
 #: compared quantities: column -> (label, unit)
@@ -90,9 +90,9 @@ def _plant_step(hull, plant, out, act, sens, current, step: float, max_substep: 
         if sens is not None:
             sens = act.sensitivities(out.T_u, out.T_r, sens)
         act.advance(out.T_u, out.T_r, step)
-    rate = feedback_rate(hull, sens) if sens else 0.0
-    substep = min(max_substep, 2.5 / rate) if rate > 0 else max_substep
-    return integrate(held_rhs(hull, T_u, T_r, current, sens, plant), plant, step, substep)
+    return integrate(
+        held_rhs(hull, T_u, T_r, current, sens, plant), plant, step, stable_substep(hull, sens, max_substep)
+    )
 
 
 def zoh_loop(

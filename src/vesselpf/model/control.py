@@ -16,7 +16,7 @@ from .hull import PivotModel, Vessel, cg_to_point
 from .integrate import integrate
 from .observer import CurrentEstimate
 from .paths import Path, PathPoint
-from .plant import feedback_rate, generalized_force, held_rhs
+from .plant import generalized_force, held_rhs, stable_substep
 from .yaw_terms import yaw_terms
 
 #: longest RK4 substep [s] of ``Controller.predict_measurement`` (the plant's own default)
@@ -238,8 +238,7 @@ class Controller:
         (``plant.held_rhs`` at the estimated current), under the commands the plant applies meanwhile: the ones
         the controller gave last, expanded in the velocities with ``sens`` as the plant expands them. For hosts that
         pass values on one macro step late (libcosim, ecos: docs/interoperability.md)."""
-        rate = feedback_rate(self.hull, sens) if sens else 0.0
-        substep = min(_PREDICTION_SUBSTEP, 2.5 / rate) if rate > 0 else _PREDICTION_SUBSTEP
+        substep = stable_substep(self.hull, sens, _PREDICTION_SUBSTEP)
         rhs = held_rhs(self.hull, thrust, rudder, (Vx_hat, Vy_hat), sens, meas_cg)
         return integrate(rhs, tuple(meas_cg), delay, substep)
 

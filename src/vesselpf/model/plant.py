@@ -69,6 +69,13 @@ def feedback_rate(h: Vessel, sens) -> float:
     return abs(yaw * sens[3]) + abs(h.b11 / h.m11 * sens[0])
 
 
+def stable_substep(h: Vessel, sens, max_substep: float) -> float:
+    """The RK4 substep of a plant step: at most ``max_substep``, and short enough for the feedback the expanded
+    commands add (``sens``; None or zeros: none) to stay stable, |rate x substep| <= 2.5 < 2.78."""
+    rate = feedback_rate(h, sens) if sens else 0.0
+    return min(max_substep, 2.5 / rate) if rate > 0 else max_substep
+
+
 def held_rhs(h: Vessel, thrust: float, rudder: float, current, sens=None, state0=None):
     """The plant's state equation over one communication step as one function of the state, with the hull's
     constants bound: ``plant_rhs(h, s, generalized_force(h, *commands), current)`` with the held commands, or with

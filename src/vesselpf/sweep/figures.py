@@ -126,13 +126,7 @@ def _initial_position(cfg, rows, dest: Path) -> Path:
         ax.set_ylabel("initial y (pivot point) [m]")
     for j in range(n, nrow * ncol):
         axes[j // ncol][j % ncol].axis("off")
-    handles, labels = axes[0][0].get_legend_handles_labels()
-    for a in axes.flat:  # a marker kind may appear in one panel only
-        for hd, lb in zip(*a.get_legend_handles_labels()):
-            if lb not in labels:
-                handles.append(hd)
-                labels.append(lb)
-    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8)
+    _legend_of(fig, axes)
     fig.colorbar(sc, ax=axes, label=f"time to settle within {cfg.settle_tolerance:g} m of the path [s]", shrink=0.8)
     fig.suptitle(
         f"{cfg.name}: {cfg.system}, {_stepping(cfg)}, stop {cfg.stop:g} s — {len(rows)} runs (arrow: initial heading)"
