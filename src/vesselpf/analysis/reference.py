@@ -251,6 +251,7 @@ class ClosedLoop:
         def put(name, value):
             cols.setdefault(name, []).append(value)
 
+        gear = Actuators(self.act.limits) if self.act is not None else None  # passes the sensitivities on
         for s, mode in zip(states.T, modes):
             meas, est, out = self.outputs(s, mode)
             for name, value in zip(PLANT_STATE, meas):
@@ -275,7 +276,7 @@ class ClosedLoop:
             if self.act is not None:
                 for name, value in self.act.outputs(self, s, out, mode)._asdict().items():
                     put("actuators." + name, value)
-                passed = Actuators(self.act.limits).sensitivities(out.T_u, out.T_r, sens)
+                passed = gear.sensitivities(out.T_u, out.T_r, sens)
                 for name, value in zip(Sensitivity._fields, passed):
                     put("actuators." + name, value)
         return {k: np.asarray(v, dtype=float) for k, v in cols.items()}
