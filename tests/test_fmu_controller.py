@@ -11,6 +11,7 @@ from vesselpf.model.hull import SUPPLY_VESSEL
 from vesselpf.model.observer import CurrentEstimate
 from vesselpf.model.paths import make_path
 from vesselpf.model.plant import SENSITIVITIES as SENSITIVITY_NAMES
+from vesselpf.model.sampled_motion import SampleMemory, remember
 
 MEAS = ["x", "y", "psi", "u_r", "v_r", "r"]
 EST = ["Vx_hat", "Vy_hat", "dVx_hat", "dVy_hat", "ddVx_known", "ddVy_known"]
@@ -57,8 +58,8 @@ def test_reproduces_the_core(built_fmus, open_fmu, path, params):
     gains = ControllerGains(**{k: v for k, v in params.items() if not k.startswith("sine_")})
     ctrl = Controller(SUPPLY_VESSEL, make_path(path, **sine), gains)
     names = [n for n in fmu.outputs() if n != "theta"]
-    theta, inputs = 150.0, dict(GENERIC)
-    for h, new in ((0.02, {}), (0.3, dict(x=12.2, r=0.02)), (0.1, dict(Vy_hat=0.6))):
+    theta, inputs, memory, t = 150.0, dict(GENERIC), SampleMemory(), 0.0
+    for h, new in ((0.02, {}), (0.3, dict(x=12.2, r=0.02)), (0.1, dict(Vy_hat=0.6, u_r=4.9))):
         inputs.update(new)
         fmu.set(**new)
         want = core_outputs(ctrl, theta, inputs)
@@ -66,7 +67,9 @@ def test_reproduces_the_core(built_fmus, open_fmu, path, params):
         assert fmu.get("theta") == [theta]
         assert fmu.step(h) == 0
         meas = tuple(inputs[n] for n in MEAS)
-        theta = ctrl.advance_theta(theta, meas, inputs["Vx_hat"], inputs["Vy_hat"], h, 0.05)
+        memory, trend = remember(memory, t, meas)  # predict_pose = 2: the trend from the second step on
+        theta = ctrl.advance_theta(theta, meas, inputs["Vx_hat"], inputs["Vy_hat"], h, 0.05, True, trend)
+        t += h
     assert fmu.get("theta") == [theta]
     assert fmu.errors() == []
 
@@ -148,7 +151,7 @@ def test_fmu_state_includes_theta_and_cache(built_fmus, open_fmu):
     outputs = fmu.outputs()
     for _ in range(3):
         assert fmu.step(0.5) == 0
-    saved = fmu.fmu.getFMUstate()
+    saved, t = fmu.fmu.getFMUstate(), fmu.time
     blob = fmu.fmu.serializeFMUstate(saved)
     first = [fmu.get(*outputs)]
     for _ in range(3):
@@ -157,6 +160,7 @@ def test_fmu_state_includes_theta_and_cache(built_fmus, open_fmu):
     fmu.set(x=500.0)
     for state in (saved, fmu.fmu.deSerializeFMUstate(blob)):
         fmu.fmu.setFMUstate(state)
+        fmu.time = t  # the next doStep starts at the state's time (the trend of predict_pose = 2 depends on it)
         again = [fmu.get(*outputs)]
         for _ in range(3):
             assert fmu.step(0.5) == 0

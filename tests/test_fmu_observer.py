@@ -108,11 +108,12 @@ def test_fmu_state(built_fmus, open_fmu):
     fmu = open_fmu(built_fmus["observer"])
     fmu.initialize(x=5.0, u_r=3.0, psi=0.3)
     assert fmu.step(0.4) == 0
-    saved = fmu.fmu.serializeFMUstate(fmu.fmu.getFMUstate())
+    saved, t = fmu.fmu.serializeFMUstate(fmu.fmu.getFMUstate()), fmu.time
     fmu.set(x=6.0)
     first = [fmu.get(*STATE + RATES)] + [fmu.get(*STATE + RATES) for _ in range(3) if fmu.step(0.4) == 0]
     fmu.set(x=-100.0)
     fmu.fmu.setFMUstate(fmu.fmu.deSerializeFMUstate(saved))
+    fmu.time = t  # the next doStep starts at the state's time (the trend of predict_pose = 2 depends on it)
     fmu.set(x=6.0)
     again = [fmu.get(*STATE + RATES)] + [fmu.get(*STATE + RATES) for _ in range(3) if fmu.step(0.4) == 0]
     assert len(first) == 4 and again == first

@@ -60,8 +60,14 @@ def test_identity_actuators_give_bit_identical_results_over_the_whole_run(built_
 
 # -- the paper's cases, as before ---------------------------------------------------------------------------------
 #: the FMU settings of 7ce72dc, before issue 13's inter-sample options (docs/master.md): RK4 substeps of 0.01 s, the
-#: observer's pose held over a step; and the plant's sensitivity inputs fed through a factor 0 (the plain hold)
-PLAIN_HOLD = {"plant.max_substep": 0.01, "controller.max_substep": 0.01, "observer.predict_pose": 0}
+#: observer's pose held over a step, the controller's carried at the held velocities; and the plant's sensitivity
+#: inputs fed through a factor 0 (the plain hold)
+PLAIN_HOLD = {
+    "plant.max_substep": 0.01,
+    "controller.max_substep": 0.01,
+    "controller.predict_pose": 1,
+    "observer.predict_pose": 0,
+}
 
 
 def plain_hold_system(built_fmus, dest: Path, name: str) -> Path:

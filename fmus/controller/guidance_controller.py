@@ -1,6 +1,8 @@
 """GuidanceController FMU: surge and yaw laws with the path variable theta as state (``COG-eq:teta``).
 
-theta is integrated by RK4 over each step with the inputs held (``Controller.theta_rate``); the outputs are
+theta is integrated by RK4 over each step with the inputs held (``Controller.theta_rate``), the measured pose carried
+along by the motion of the last two samples (``predict_pose = 2``, the default), at the held velocities (1) or held
+(0); the outputs are
 ``Controller.evaluate`` at the current theta and inputs, computed lazily when an input changed (direct feedthrough).
 """
 
@@ -21,6 +23,7 @@ from vesselpf.model.hull import SUPPLY_VESSEL
 from vesselpf.model.observer import CurrentEstimate
 from vesselpf.model.paths import PathPoint, SinePath, make_path
 from vesselpf.model.plant import STATE
+from vesselpf.model.sampled_motion import SampleMemory, remember
 
 MEAS = STATE
 EST = CurrentEstimate._fields
@@ -86,7 +89,7 @@ class GuidanceController(VesselFmu):
         "with current compensation, yaw law COG-eq:tau_rgl, path-variable update COG-eq:teta; vesselpf"
     )
     #: the cached outputs are recomputed from theta and the inputs after a restore
-    internal_state = ("_theta", "_read", "_in_force")
+    internal_state = ("_theta", "_read", "_in_force", "_memory")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -139,6 +142,7 @@ class GuidanceController(VesselFmu):
         declare_hull(self, SUPPLY_VESSEL)
         self._declare_options()
         self._theta = 0.0
+        self._memory = SampleMemory()  # the samples of the last two steps (predict_pose = 2)
         self._read: dict[str, float] = {}  # the commands and sensitivities as the host read them last
         self._in_force: dict[str, float] = {}  # ... as read before the last doStep: what the plant applies now
         self._out = None  # cached outputs for the current theta and inputs (None: to compute)
@@ -169,10 +173,11 @@ class GuidanceController(VesselFmu):
         self.parameter("max_substep", 0.5, "s", "longest RK4 substep of theta inside doStep")
         self.parameter(
             "predict_pose",
-            1,
+            2,
             "1",
-            "1: carry the measured pose along by the kinematics between samples "
-            "while integrating theta; 0: hold it (docs/master.md)",
+            "while integrating theta, carry the measured pose along between samples: 2: by the motion of the last "
+            "two samples (velocity rates, current seen); 1: by the kinematics at the held velocities and the "
+            "current estimate; 0: hold it (docs/master.md)",
             integer=True,
         )
         self.declare_transfer_delay("the hull model under the commands in force before the law is evaluated")
@@ -190,12 +195,17 @@ class GuidanceController(VesselFmu):
         h = self.value("max_substep")
         if not h > 0:
             raise ValueError(f"parameter max_substep = {h!r} must be positive")
+        mode = self.value("predict_pose")
+        if mode not in (0, 1, 2):
+            raise ValueError(f"parameter predict_pose = {mode!r} must be 0, 1 or 2")
         self.transfer_delay()
         self._theta = float(self.value("theta0"))
+        self._memory = SampleMemory()
         self._out = None
 
     def restored(self):
         self._out = self._sens = None
+        self._memory = SampleMemory(*self._memory)  # a serialized state brings it back as a plain sequence
         if self._config_error is None and self._build_key() != self._built_for:  # rebuild only if parameters differ
             self.controller, self._built_for = self._build(), self._build_key()
 
@@ -247,13 +257,14 @@ class GuidanceController(VesselFmu):
 
     def step(self, t, dt):
         self.outputs()  # the law must be defined at the inputs the master used over this step (ControlError)
-        meas, (Vx, Vy) = self.values(MEAS), self.values(("Vx_hat", "Vy_hat"))
+        meas, (Vx, Vy), mode = self.values(MEAS), self.values(("Vx_hat", "Vy_hat")), self.value("predict_pose")
+        memory, trend = remember(self._memory, t, meas)
         theta = self.controller.advance_theta(
-            self._theta, meas, Vx, Vy, dt, self.value("max_substep"), predict=bool(self.value("predict_pose"))
+            self._theta, meas, Vx, Vy, dt, self.value("max_substep"), bool(mode), trend if mode == 2 else None
         )
         if not math.isfinite(theta):
             return f"theta = {theta!r} after the step is not finite (a smaller step may help)"
-        self._theta = theta
+        self._theta, self._memory = theta, memory
         self._in_force = dict(self._read)
         self._out = self._sens = None
         return None

@@ -1,8 +1,9 @@
 """CurrentObserver FMU: ocean-current observer ``COG-eq:obs``, initialised as ``eq:estim``.
 
-Over a step the measured pose is carried along by the kinematics at the held velocities and yaw rate
-(``predict_pose = 1``, the default; ``observer.predicted_step``, closed form), or held (``predict_pose = 0``: RK4
-substeps with every input held).
+Over a step the measured pose is carried along by the motion the last two samples show (``predict_pose = 2``, the
+default: velocities at their rates, the current seen; ``observer.trend_step``, closed form; the first step as 1), by
+the kinematics at the held velocities, yaw rate and current estimate (``predict_pose = 1``;
+``observer.predicted_step``, closed form), or held (``predict_pose = 0``: RK4 substeps with every input held).
 """
 
 from dataclasses import fields
@@ -17,9 +18,12 @@ from vesselpf.model.observer import (
     initial_state,
     observer_rhs,
     predicted_step,
+    trend_step,
 )
+from vesselpf.model.sampled_motion import SampleMemory, remember
 
 INPUTS = ("x", "y", "psi", "u_r", "v_r")
+MOTION = INPUTS + ("r",)
 STATE = ("x_hat", "y_hat", "Vx_hat", "Vy_hat")
 GAINS = tuple(f.name for f in fields(ObserverGains))
 #: longest RK4 substep inside doStep [s] (not a parameter of docs/fmu-interfaces.md; the error dynamics are ~1 s)
@@ -43,7 +47,8 @@ class CurrentObserver(VesselFmu):
         "Ocean-current observer COG-eq:obs (estimate set to the measured position and zero current at "
         "initialization, eq:estim); vesselpf, after Belleter et al."
     )
-    internal_state = ("_state",)  # the cached rates are recomputed from the state and inputs after a restore
+    #: the cached rates are recomputed from the state and inputs after a restore
+    internal_state = ("_state", "_memory")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -75,15 +80,17 @@ class CurrentObserver(VesselFmu):
             self.parameter(name, getattr(defaults, name), unit, what)
         self.parameter(
             "predict_pose",
-            1,
+            2,
             "1",
-            "1: carry the measured pose along between samples by the kinematics at the held velocities, yaw rate "
-            "and current estimate (closed form); 0: hold it (RK4 substeps of 0.01 s)",
+            "2: carry the measured pose along between samples by the motion of the last two samples (velocity "
+            "rates, current seen; closed form); 1: by the kinematics at the held velocities, yaw rate and current "
+            "estimate (closed form); 0: hold it (RK4 substeps of 0.01 s); docs/master.md",
             integer=True,
         )
         self.declare_transfer_delay("the kinematics before the rates are evaluated")
         self.gains = defaults
         self._state = initial_state(*self.values(("x", "y")))
+        self._memory = SampleMemory()  # the samples of the last two steps (predict_pose = 2)
         self._rates = None  # cached rate outputs for the current inputs and state (None: to compute)
         for i, (name, unit, what) in enumerate(
             zip(
@@ -122,11 +129,16 @@ class CurrentObserver(VesselFmu):
         bad = first_non_finite(zip(("x", "y"), self.values(("x", "y"))))
         if bad:
             raise ValueError(f"input {bad} is not finite: the estimate starts at the measured position")
+        mode = self.value("predict_pose")
+        if mode not in (0, 1, 2):
+            raise ValueError(f"parameter predict_pose = {mode!r} must be 0, 1 or 2")
         self._state = initial_state(*self.values(("x", "y")))
+        self._memory = SampleMemory()
         self._rates = None
 
     def restored(self):
         self._rates = None
+        self._memory = SampleMemory(*self._memory)  # a serialized state brings it back as a plain sequence
         if self._config_error is None:
             self.gains = ObserverGains(**{n: self.value(n) for n in GAINS}).validate()
 
@@ -148,14 +160,17 @@ class CurrentObserver(VesselFmu):
         return self._rates
 
     def step(self, t, dt):
-        meas = self.values(INPUTS)
-        if self.value("predict_pose"):
+        meas, mode = self.values(INPUTS), self.value("predict_pose")
+        memory, trend = remember(self._memory, t, self.values(MOTION))
+        if mode == 2 and trend is not None:
+            new = trend_step(self.gains, self._state, *meas, self.value("r"), trend, dt)
+        elif mode:
             new = predicted_step(self.gains, self._state, *meas, self.value("r"), dt)
         else:
             new = integrate(lambda s: observer_rhs(self.gains, s, *meas), self._state, dt, MAX_SUBSTEP)
         bad = first_non_finite(zip(STATE, new))
         if bad:
             return f"state {bad} after the step is not finite (a smaller step may help)"
-        self._state = tuple(new)
+        self._state, self._memory = tuple(new), memory
         self._rates = None
         return None

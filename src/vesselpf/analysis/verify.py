@@ -27,8 +27,9 @@ from ..model.actuators import Actuators
 from ..model.control import ControlError, Controller
 from ..model.guidance import current_in_path_frame, wrap_angle
 from ..model.integrate import integrate
-from ..model.observer import estimate, initial_state, observer_rhs, predicted_step
+from ..model.observer import estimate, initial_state, observer_rhs, predicted_step, trend_step
 from ..model.plant import held_rhs, stable_substep
+from ..model.sampled_motion import SampleMemory, remember
 from .reference import ClosedLoop, Mode, ReferenceResult, ReferenceSolveError, solve_reference
 
 #: compared quantities: column -> (label, unit)
@@ -95,6 +96,15 @@ def _plant_step(hull, plant, out, act, sens, current, step: float, max_substep: 
     )
 
 
+def _observer_step(k, obs, meas, trend, step: float, mode: int):
+    """The observer FMU's doStep with ``predict_pose`` = ``mode`` (2 falls back to 1 while there is no trend)."""
+    if mode == 2 and trend is not None:
+        return trend_step(k, obs, *meas, trend, step)
+    if mode:
+        return predicted_step(k, obs, *meas, step)
+    return integrate(lambda s: observer_rhs(k, s, *meas[:5]), obs, step, 0.01)
+
+
 def zoh_loop(
     case: CaseStudy,
     step: float,
@@ -102,8 +112,8 @@ def zoh_loop(
     output_interval: float | None = None,
     plant_substep: float = 0.1,
     theta_substep: float = 0.5,
-    predict_pose: bool = True,
-    predict_observer: bool = True,
+    predict_pose: int = 2,
+    predict_observer: int = 2,
     sensitivities: bool = True,
 ) -> ReferenceResult:
     """The co-simulation's hold as one fixed-step loop over the core functions, with the case FMUs' defaults.
@@ -112,12 +122,13 @@ def zoh_loop(
     controller; controller -> plant, with the commands' velocity sensitivities if ``sensitivities``; theta ->
     current, latched switch), then over [t_n, t_n + step] the plant integrates ``plant.held_rhs`` by RK4 substeps
     (at most ``plant_substep``, shorter where the sensitivities make it stiff), the observer takes
-    ``observer.predicted_step`` (``predict_observer``; else RK4 substeps of 0.01 s with its inputs held) and theta
-    advances by ``Controller.advance_theta`` (``predict_pose``, substeps of at most ``theta_substep``) — as the FMUs
-    do with the same parameters. With actuators in the case the plant gets the actuators' values (a dynamic
-    channel: its state, advanced exactly over the step with the command held, as the actuator FMU does) and the
-    sensitivities they pass on (``Actuators.sensitivities``). On a ControlError the result so far is returned with
-    ``complete=False`` and the message names the time.
+    ``observer.trend_step`` (``predict_observer`` = 2, from the second step on), ``observer.predicted_step`` (1) or
+    RK4 substeps of 0.01 s with its inputs held (0), and theta advances by ``Controller.advance_theta``
+    (``predict_pose``: 2 on the trend of the last two samples, 1 at held velocities, 0 held; substeps of at most
+    ``theta_substep``) — as the FMUs do with their ``predict_pose`` parameters. With actuators in the case the plant
+    gets the actuators' values (a dynamic channel: its state, advanced exactly over the step with the command held, as
+    the actuator FMU does) and the sensitivities they pass on (``Actuators.sensitivities``). On a ControlError the
+    result so far is returned with ``complete=False`` and the message names the time.
     """
     dt = float(case.output_interval if output_interval is None else output_interval)
     if not (step > 0 and dt > 0 and stop > 0):
@@ -126,8 +137,7 @@ def zoh_loop(
     hull, k, law = loop.hull, loop.obs_gains, loop.current_law
     ctl = Controller(case.controller_hull, loop.path, case.gains)
     plant = tuple(case.initial_cg())
-    obs = initial_state(plant[0], plant[1])
-    theta = float(case.theta0)
+    obs, theta, memory = initial_state(plant[0], plant[1]), float(case.theta0), SampleMemory()
     switched = law.switched(False, theta)
     act = Actuators(case.actuator_limits) if loop.act is not None else None
     n_steps = int(round(stop / step))
@@ -151,13 +161,12 @@ def zoh_loop(
             ok, message = False, f"control law undefined at t = {t:.6g} s: {exc}"
             break
         meas = plant
+        memory, trend = remember(memory, t, meas)
         sens = ctl.sensitivities(meas) if sensitivities else None
         plant = _plant_step(hull, plant, out, act, sens, loop.current(switched), step, plant_substep)
-        if predict_observer:
-            obs = predicted_step(k, obs, *meas, step)
-        else:
-            obs = integrate(lambda s, m=meas: observer_rhs(k, s, *m[:5]), obs, step, 0.01)
-        theta = ctl.advance_theta(theta, meas, est.Vx_hat, est.Vy_hat, step, theta_substep, predict=predict_pose)
+        obs = _observer_step(k, obs, meas, trend, step, predict_observer)
+        pose_trend = trend if predict_pose == 2 else None
+        theta = ctl.advance_theta(theta, meas, est.Vx_hat, est.Vy_hat, step, theta_substep, predict_pose, pose_trend)
         if not all(math.isfinite(v) for v in plant + obs + (theta,)):
             ok, message = False, f"state not finite after the step at t = {t:.6g} s (step {step} s unstable?)"
             break

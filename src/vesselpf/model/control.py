@@ -17,6 +17,7 @@ from .integrate import integrate
 from .observer import CurrentEstimate
 from .paths import Path, PathPoint
 from .plant import generalized_force, held_rhs, stable_substep
+from .sampled_motion import MotionTrend
 from .yaw_terms import yaw_terms
 
 #: longest RK4 substep [s] of ``Controller.predict_measurement`` (the plant's own default)
@@ -181,14 +182,26 @@ class Controller:
         return theta_rate(u, v, psi, p.gamma, x_bp, VT, self.gains.k_delta)
 
     def advance_theta(
-        self, theta: float, meas_cg, Vx_hat: float, Vy_hat: float, dt: float, max_substep: float, predict: bool = True
+        self,
+        theta: float,
+        meas_cg,
+        Vx_hat: float,
+        Vy_hat: float,
+        dt: float,
+        max_substep: float,
+        predict: bool = True,
+        trend: MotionTrend | None = None,
     ) -> float:
         """theta after a communication step ``dt`` with the inputs held (RK4 substeps of ``COG-eq:teta``).
 
         With ``predict`` the measured pose is carried along between samples by the known kinematics,
-        (x, y)' = R(psi) [u_r, v_r] + V_hat and psi' = r, at the held velocities. Without it the vessel seems to
-        stand still while the path point advances, which biases x_b/p by about -theta' dt / 2 (docs/master.md).
+        (x, y)' = R(psi) [u_r, v_r] + V_hat and psi' = r, at the held velocities; with a ``trend`` as well, at the
+        velocities extrapolated at its rates and with the current it saw (:mod:`vesselpf.model.sampled_motion`).
+        Without ``predict`` the vessel seems to stand still while the path point advances, which biases x_b/p by
+        about -theta' dt / 2 (docs/master.md).
         """
+        if predict and trend is not None:
+            return self._advance_theta_on_trend(theta, meas_cg, Vx_hat, Vy_hat, dt, max_substep, trend)
         x0, y0, psi0, u, v, r = meas_cg
         last = [None, meas_cg]  # (tau, pose) of the last prediction: RK4's two midpoint stages share their tau
 
@@ -213,6 +226,26 @@ class Controller:
 
         _, theta = integrate(rate, (0.0, theta), dt, max_substep)
         return theta
+
+    def _advance_theta_on_trend(self, theta, meas_cg, Vx_hat, Vy_hat, dt, max_substep, trend: MotionTrend) -> float:
+        """:meth:`advance_theta` with the pose integrated along (RK4 on (t, theta, x, y, psi)) at the trend's
+        velocities and current; the law itself keeps the observer's V_hat."""
+        _, _, _, u0, v0, r0 = meas_cg
+        du, dv, dr, Vx, Vy = trend
+
+        def rate(s):
+            tau, th, x, y, psi = s
+            u, v, r = u0 + du * tau, v0 + dv * tau, r0 + dr * tau
+            c, sn = math.cos(psi), math.sin(psi)
+            return (
+                1.0,
+                self.theta_rate(th, (x, y, psi, u, v, r), Vx_hat, Vy_hat),
+                u * c - v * sn + Vx,
+                u * sn + v * c + Vy,
+                r,
+            )
+
+        return integrate(rate, (0.0, theta, *meas_cg[:3]), dt, max_substep)[1]
 
     def sensitivities(self, meas_cg) -> Sensitivity:
         """d(T_u, T_r)/d(u_r, v_r, r) at the measured CG motion, for a plant that expands the held commands in its

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from .plant import kinematics
+from .sampled_motion import MotionTrend, relative_displacement
 
 
 @dataclass(frozen=True)
@@ -132,6 +133,44 @@ def predicted_step(k: ObserverGains, state, x, y, psi, u, v, r, dt: float):
     x_pred = x + dx + Vxh * dt + k.kx2 * ex * rx / k.kx1  # int V_hat dt = V_hat dt + k_x2 e int (1 - e^-k1 t)/k1
     y_pred = y + dy + Vyh * dt + k.ky2 * ey * ry / k.ky1
     return (x_pred - ex * fx, y_pred - ey * fy, Vx1, Vy1)
+
+
+def _error_flow(k1: float, k2: float, t: float) -> tuple[float, float, float]:
+    """(e^(s t), C, S) with exp(A t) = e^(s t) ((C - s S) I + S A) for A = [[-k1, -1], [k2, 0]], s = -k1 / 2:
+    C = cosh(q t), S = sinh(q t) / q with q^2 = k1^2 / 4 - k2 (cos, sin for q^2 < 0; series near q = 0)."""
+    s = -0.5 * k1
+    q2 = s * s - k2
+    z = q2 * t * t
+    if abs(z) < 1e-4:
+        C, S = 1.0 + z / 2.0 + z * z / 24.0, t * (1.0 + z / 6.0 + z * z / 120.0)
+    elif q2 > 0:
+        q = math.sqrt(q2)
+        C, S = math.cosh(q * t), math.sinh(q * t) / q
+    else:
+        q = math.sqrt(-q2)
+        C, S = math.cos(q * t), math.sin(q * t) / q
+    return math.exp(s * t), C, S
+
+
+def trend_step(k: ObserverGains, state, x, y, psi, u, v, r, trend: MotionTrend, dt: float):
+    """The observer ``COG-eq:obs`` over one communication step with the measured pose carried along by the motion
+    the last two samples show (:mod:`vesselpf.model.sampled_motion`): velocities extrapolated at their rates, the
+    position moved by the current seen, V_seen. The relative motion is common to the prediction and the estimate, so
+    the innovation e = x - x_hat and w = V_hat - V_seen obey e' = -k_x1 e - w, w' = k_x2 e: exact in closed form."""
+    xh, yh, Vxh, Vyh = state
+    dx, dy, _ = relative_displacement(psi, u, v, r, trend.du, trend.dv, trend.dr, dt)
+    new = []
+    for p, dp, ph, Vh, Vs, k1, k2 in (
+        (x, dx, xh, Vxh, trend.Vx, k.kx1, k.kx2),
+        (y, dy, yh, Vyh, trend.Vy, k.ky1, k.ky2),
+    ):
+        f, C, S = _error_flow(k1, k2, dt)
+        e0, w0 = p - ph, Vh - Vs
+        e1 = f * ((C + 0.5 * k1 * S) * e0 - S * (k1 * e0 + w0))
+        w1 = f * ((C + 0.5 * k1 * S) * w0 + S * k2 * e0)
+        new.append((p + dp + Vs * dt - e1, Vs + w1))
+    (xh1, Vx1), (yh1, Vy1) = new
+    return (xh1, yh1, Vx1, Vy1)
 
 
 def lyapunov_W(k: ObserverGains, state, x, y, Vx, Vy) -> float:
