@@ -7,7 +7,7 @@ import struct
 
 from vesselpf.model.actuators import ActuatorLimits, Actuators
 
-OUT = ["T_u", "T_r", "T_r_rate", "rudder_saturated", "rudder_rate_limited", "thrust_saturated"]
+OUT = ["T_u", "T_r", "T_r_rate", "T_r_ramp_time", "rudder_saturated", "rudder_rate_limited", "thrust_saturated"]
 LIMITS = {"rudder_max": math.radians(35), "rudder_rate": math.radians(3), "thrust_min": -0.5e6, "thrust_max": 1e6}
 
 
@@ -22,9 +22,9 @@ def test_start_values_are_the_identity_bit_for_bit(built_fmus, open_fmu):
     for k in range(200):
         cmd = (rng.uniform(-1e7, 1e7), rng.gauss(0, 1) * 10 ** rng.randint(-20, 4))
         fmu.set(T_u_cmd=cmd[0], T_r_cmd=cmd[1])
-        T_u, T_r, rate, *flags = fmu.get(*OUT)
+        T_u, T_r, rate, ramp, *flags = fmu.get(*OUT)
         assert bits(T_u) == bits(cmd[0]) and bits(T_r) == bits(cmd[1]), k
-        assert rate == 0.0 and flags == [0.0, 0.0, 0.0]
+        assert rate == ramp == 0.0 and flags == [0.0, 0.0, 0.0]
         assert fmu.step(0.02) == 0
     assert fmu.errors() == []
 
@@ -40,7 +40,7 @@ def test_the_fmu_is_the_law_step_by_step(built_fmus, open_fmu):
         T_c, d_c = rng.uniform(-2e6, 3e6), rng.choice([-6248.0, 0.3, -0.1, rng.uniform(-1, 1)])
         fmu.set(T_u_cmd=T_c, T_r_cmd=d_c)
         expected = law.outputs(T_c, d_c)
-        assert fmu.get(*OUT) == list(expected[: len(OUT)]), k
+        assert fmu.get(*OUT) == [getattr(expected, n) for n in OUT], k
         assert fmu.step(0.05) == 0
         law.advance(T_c, d_c, 0.05)
     assert fmu.errors() == []
@@ -50,9 +50,10 @@ def test_a_dynamic_rudder_outputs_its_state_and_a_static_thrust_feeds_through(bu
     fmu = open_fmu(built_fmus["actuators"])
     fmu.initialize(**LIMITS)
     fmu.set(T_u_cmd=3.6e6, T_r_cmd=-6248.0)  # the paper's first command on the sine
-    T_u, T_r, rate, r_sat, r_lim, t_sat = fmu.get(*OUT)
+    T_u, T_r, rate, ramp, r_sat, r_lim, t_sat = fmu.get(*OUT)
     assert T_u == 1e6 and t_sat == 1.0  # saturated at once: no state
     assert T_r == 0.0 and rate == -math.radians(3) and r_sat == 1.0 and r_lim == 1.0  # the gear starts to turn
+    assert abs(ramp - 35.0 / 3.0) < 1e-12  # it reaches the stop in 35 deg / (3 deg/s): the plant's ramp over its steps
     assert fmu.step(1.0) == 0
     assert fmu.get("T_r")[0] == -math.radians(3)  # one second at 3 deg/s
     for _ in range(11):

@@ -75,6 +75,39 @@ def test_expanded_commands_within_the_step(built_fmus, open_fmu):
     assert fmu.errors() == []
 
 
+def _ramped_reference(state, thrust, rudder, rate, ramp_time, current, dt, substep=1e-3):
+    """The plant over ``dt`` with the rudder angle rudder + rate min(t, ramp_time): fine RK4 of plant_rhs on each
+    smooth piece (independent of plant.plant_step)."""
+
+    def piece(s, rudder0, rate, duration):
+        def rhs(z):
+            force = generalized_force(SUPPLY_VESSEL, thrust, rudder0 + rate * z[6])
+            return (*plant_rhs(SUPPLY_VESSEL, z[:6], force, current), 1.0)
+
+        return integrate(rhs, (*s, 0.0), duration, substep)[:6] if duration > 0 else s
+
+    first = min(ramp_time, dt)
+    return piece(piece(state, rudder, rate, first), rudder + rate * first, 0.0, dt - first)
+
+
+@pytest.mark.parametrize("ramp_time", [0.3, 2.0])
+def test_the_rudder_ramps_within_the_step(built_fmus, open_fmu, ramp_time):
+    """T_r_rate, T_r_ramp_time (a steering gear at its rate limit): the rudder angle moves at the rate for the ramp
+    time within the step (shorter or longer than the step), then stays; the next step starts from the new T_r."""
+    fmu = open_fmu(built_fmus["plant"])
+    start = dict(x0=10.0, y0=-3.0, psi0=0.4, u0=2.0, v0=-0.1, r0=0.002, max_substep=0.05)
+    fmu.initialize(**start)
+    rate = -math.radians(3)
+    fmu.set(T_u=3e5, T_r=0.05, V_x=-0.4, V_y=1.0, T_r_rate=rate, T_r_ramp_time=ramp_time)
+    state = tuple(start[k] for k in ("x0", "y0", "psi0", "u0", "v0", "r0"))
+    assert fmu.step(1.0) == 0
+    want = _ramped_reference(state, 3e5, 0.05, rate, ramp_time, (-0.4, 1.0), 1.0)
+    assert fmu.get(*STATE) == pytest.approx(want, rel=1e-9, abs=1e-9)
+    held = integrate(held_rhs(SUPPLY_VESSEL, 3e5, 0.05, (-0.4, 1.0)), state, 1.0, 0.05)
+    assert abs(fmu.get("r")[0] - held[5]) > 1e-6  # the ramp changes the step (it is not the hold)
+    assert fmu.errors() == []
+
+
 def test_held_rhs_is_plant_rhs_bit_for_bit():
     """held_rhs is the composition plant_rhs(generalized_force(expanded_commands)) with the calls removed."""
     rng = np.random.default_rng(3)

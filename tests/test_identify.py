@@ -13,12 +13,13 @@ from vesselpf.hulls.manoeuvres import ActuatorLimits, limits_of
 from vesselpf.hulls.mapping import SwapError, parse_mapping
 from vesselpf.hulls.plan import plan_swap
 from vesselpf.model.hull import MATRIX_ENTRIES, SUPPLY_VESSEL
+from vesselpf.model.plant import COMMAND_MOTION
 
-#: our plant under its own names: the identity port map; its commands' sensitivity inputs held at 0 (the plain
-#: hold a third-party hull has)
+#: our plant under its own names: the identity port map; its commands' sensitivity and rudder-ramp inputs held at 0
+#: (the plain hold a third-party hull has)
 OURS = {
     "inputs": {s: s for s in ("T_u", "T_r", "V_x", "V_y")},
-    "constants": {s: 0.0 for s in ("dT_u_du_r", "dT_u_dv_r", "dT_u_dr", "dT_r_dr")},
+    "constants": {s: 0.0 for s in COMMAND_MOTION},
     "outputs": {s: s for s in ("x", "y", "psi", "u_r", "v_r", "r")},
     "parameters": {"x0": "cg_x0", "y0": "cg_y0", "psi0": "cg_psi0"},
 }

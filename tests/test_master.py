@@ -167,6 +167,13 @@ def test_unconnected_input_is_named(tmp_path, fmus):
         Simulation(system)
 
 
+def test_undeclared_input_keeps_its_start_value(tmp_path, fmus):
+    """An FMU input the SSD does not declare as a connector is not part of the system: it keeps its start value."""
+    system = make_system(tmp_path / "s", fmus, {"clock": ("clock", [("y", OUT)]), "g": ("gain", [("y", OUT)])}, [])
+    res = Simulation(system).run(step=0.1, stop=0.3, output_interval=0.1)
+    assert res.complete and np.all(res.columns["g.y"] == res.columns["g.y"][0])
+
+
 def test_unknown_connector_is_named(tmp_path, fmus):
     system = make_system(
         tmp_path / "c",

@@ -10,7 +10,7 @@ from lxml import etree
 
 from vesselpf.cases import CASES, load_case
 from vesselpf.master.ssd import read_system
-from vesselpf.model.plant import SENSITIVITIES
+from vesselpf.model.plant import RUDDER_RAMP, SENSITIVITIES
 from vesselpf.ssp import systems, write
 from vesselpf.ssp.standard import SSD_NAME
 
@@ -38,14 +38,17 @@ def test_validation_rejects_a_broken_file():
 
 @pytest.mark.parametrize("case", sorted(systems.CASES))
 def test_connectors_are_the_fmu_interfaces(case, mds):
-    """Every input and output of each FMU is a connector, with the unit its model description declares."""
+    """Every output and every connected input of each FMU is a connector, with the unit its model description
+    declares; only the plant's RUDDER_RAMP of the cases without actuators is left out (it keeps its start value)."""
     spec = read_system(systems.case_folder(case))
+    actuated = systems.CASES[case].topology is systems.ACTUATED_LOOP
     for cname, key in systems.CASES[case].topology.components:
         md = mds[key]
+        left_out = set(RUDDER_RAMP) if cname == "plant" and not actuated else set()
         declared = {
             v.name: (v.causality, write.variable_unit(v))
             for v in md.modelVariables
-            if v.causality in ("input", "output")
+            if v.causality in ("input", "output") and v.name not in left_out
         }
         got = {c.name: (c.kind, c.unit or "") for c in spec.components[cname].connectors}
         assert got == declared, cname
@@ -67,13 +70,16 @@ def test_structure_is_in_the_interoperable_subset_and_wired(case):
     assert set(spec.components) == {"plant", "observer", "controller", "current"} | extra
     ends = [(c.end_element, c.end_connector) for c in spec.connections]
     inputs = [(n, c.name) for n, comp in spec.components.items() for c in comp.connectors if c.kind == "input"]
+    if not actuated:  # the controller's commands do not ramp: the plant holds its rudder angle (their default 0)
+        inputs = [i for i in inputs if i not in {("plant", n) for n in RUDDER_RAMP}]
     assert sorted(ends) == sorted(inputs)  # every declared input connected exactly once
     wiring = {(c.start_element, c.start_connector, c.end_element, c.end_connector) for c in spec.connections}
     assert ("controller", "theta", "current", "theta") in wiring
     assert ("current", "V_x", "plant", "V_x") in wiring
-    if actuated:  # the commands go through the actuators; the hull gets their actual values
+    if actuated:  # the commands go through the actuators; the hull gets their actual values and the rudder's ramp
         assert {("controller", "T_r", "actuators", "T_r_cmd"), ("controller", "T_u", "actuators", "T_u_cmd")} < wiring
         assert {("actuators", "T_r", "plant", "T_r"), ("actuators", "T_u", "plant", "T_u")} < wiring
+        assert {("actuators", n, "plant", n) for n in RUDDER_RAMP} < wiring
     else:
         assert ("controller", "T_r", "plant", "T_r") in wiring
     assert {v for s, v, e, _ in wiring if s == "observer" and e == "controller"} == {
@@ -86,7 +92,7 @@ def test_structure_is_in_the_interoperable_subset_and_wired(case):
     }
     assert {v for s, v, e, _ in wiring if s == "plant" and e == "observer"} == {"x", "y", "psi", "u_r", "v_r", "r"}
     to_plant = {v for s, v, e, _ in wiring if s == ("actuators" if actuated else "controller") and e == "plant"}
-    assert to_plant == {"T_u", "T_r", *SENSITIVITIES}
+    assert to_plant == {"T_u", "T_r", *SENSITIVITIES} | (set(RUDDER_RAMP) if actuated else set())
     for comp in root.iter("{*}Component"):  # ParameterBindings after the Connectors
         tags = [etree.QName(ch).localname for ch in comp]
         assert tags.index("ParameterBindings") > tags.index("Connectors")

@@ -2,10 +2,11 @@
 
 Commands in (``T_u_cmd``, ``T_r_cmd``), the thrust and rudder angle the hull receives out. Each channel is static
 (output = sat(command), direct feedthrough) or dynamic (a rate limit or a lag: the output is the channel's state,
-advanced exactly over each step with the command held). The commands' velocity sensitivities (the controller's
-``dT_u_du_r`` ... ``dT_r_dr``, for the plant's expansion of the held commands) pass through a static channel whose
-command is inside its limits and are 0 otherwise. With every limit off (the start values) the FMU is the identity,
-bit for bit.
+advanced exactly over each step with the command held; while the gear runs at its rate limit, ``T_r_rate`` and
+``T_r_ramp_time`` say how the angle moves over the next step, for the plant). The commands' velocity sensitivities
+(the controller's ``dT_u_du_r`` ... ``dT_r_dr``, for the plant's expansion of the held commands) pass through a
+static channel whose command is inside its limits and are 0 otherwise. With every limit off (the start values) the
+FMU is the identity, bit for bit.
 """
 
 from vesselpf.fmu.shell import VesselFmu
@@ -34,6 +35,13 @@ OUTPUTS = {
     "T_r_rate": (
         "rad/s",
         "rudder rate at this instant (right-hand derivative); 0 for a static channel",
+        _RUDDER,
+        False,
+    ),
+    "T_r_ramp_time": (
+        "s",
+        "how long the rudder keeps moving at T_r_rate with T_r_cmd held (the steering gear at its rate limit); "
+        "0 otherwise. With T_r_rate: the rudder's motion over the next step, for the plant (plant.RUDDER_RAMP)",
         _RUDDER,
         False,
     ),

@@ -2,13 +2,14 @@
 
 The optional inputs ``dT_u_du_r`` ... ``dT_r_dr`` (default 0: plain hold) give the commands' first-order dependence on
 the velocities; the plant then applies ``plant.expanded_commands`` within the step, so the fast velocity feedback
-of the controller acts inside the step instead of once per step (docs/master.md).
+of the controller acts inside the step instead of once per step (docs/master.md). The optional inputs ``T_r_rate`` and
+``T_r_ramp_time`` (default 0: held) say how the rudder angle moves over the step: at that rate for that time, then
+it stays (a steering gear at its rate limit; ``plant.plant_step``).
 """
 
 from vesselpf.fmu.shell import VesselFmu, declare_hull, first_non_finite, hull_from
 from vesselpf.model.hull import SUPPLY_VESSEL
-from vesselpf.model.integrate import integrate
-from vesselpf.model.plant import SENSITIVITIES, SENSITIVITY_UNITS, STATE, held_rhs, stable_substep
+from vesselpf.model.plant import RUDDER_RAMP, SENSITIVITIES, SENSITIVITY_UNITS, STATE, plant_step
 
 INITIAL = ("x0", "y0", "psi0", "u0", "v0", "r0")
 
@@ -35,6 +36,13 @@ class VesselPlant(VesselFmu):
                 SENSITIVITY_UNITS[name],
                 f"sensitivity of the command {what} (0: the command is held over the step)",
             )
+        self.input("T_r_rate", 0.0, "rad/s", "rate of the rudder angle over the step, for T_r_ramp_time (0: held)")
+        self.input(
+            "T_r_ramp_time",
+            0.0,
+            "s",
+            "time after the communication point during which the rudder angle moves at T_r_rate, then stays",
+        )
         declare_hull(self, SUPPLY_VESSEL)
         for name, unit, what in zip(
             INITIAL,
@@ -80,9 +88,9 @@ class VesselPlant(VesselFmu):
 
     def step(self, t, dt):
         hull, current = self.hull, (self.value("V_x"), self.value("V_y"))
-        sens = self.values(SENSITIVITIES)
-        rhs = held_rhs(hull, self.value("T_u"), self.value("T_r"), current, sens, self._state)
-        new = integrate(rhs, self._state, dt, stable_substep(hull, sens, self.value("max_substep")))
+        sens, ramp = self.values(SENSITIVITIES), self.values(RUDDER_RAMP)
+        commands = self.value("T_u"), self.value("T_r")
+        new = plant_step(hull, *commands, current, sens, self._state, dt, self.value("max_substep"), ramp)
         bad = first_non_finite(zip(STATE, new))
         if bad:
             return f"state {bad} after the step is not finite (a smaller step may help)"

@@ -141,7 +141,11 @@ class ActuatorStates:
         act.rudder, act.thrust = self.applied(s, out, mode.rudder)[::-1]
         o = act.outputs(out.T_u, out.T_r)
         if mode.rudder == TRACK:
-            o = o._replace(T_r_rate=self.target_rate(loop, s, mode.piece, mode.switched), rudder_rate_limited=0.0)
+            o = o._replace(
+                T_r_rate=self.target_rate(loop, s, mode.piece, mode.switched),
+                T_r_ramp_time=0.0,
+                rudder_rate_limited=0.0,
+            )
         elif mode.rudder == SLIDE:
             o = o._replace(T_r_rate=servo_rate(act.rudder, self.target(out), self.limits.rudder_rate, SLIDE_SERVO))
         return o

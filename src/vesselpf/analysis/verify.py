@@ -28,7 +28,7 @@ from ..model.control import ControlError, Controller
 from ..model.guidance import current_in_path_frame, wrap_angle
 from ..model.integrate import integrate
 from ..model.observer import estimate, initial_state, observer_rhs, predicted_step, trend_step
-from ..model.plant import held_rhs, stable_substep
+from ..model.plant import plant_step
 from ..model.sampled_motion import SampleMemory, remember
 from .reference import ClosedLoop, Mode, ReferenceResult, ReferenceSolveError, solve_reference
 
@@ -87,13 +87,14 @@ def _plant_step(hull, plant, out, act, sens, current, step: float, max_substep: 
     """The plant FMU's doStep: the commands (through the actuators, whose state advances too) held over ``step``,
     expanded in the velocities by the sensitivities they pass on, RK4 substeps kept stable for that feedback."""
     T_u, T_r = act.actual(out.T_u, out.T_r) if act is not None else out[:2]
+    ramp = (0.0, 0.0)
     if act is not None:
         if sens is not None:
             sens = act.sensitivities(out.T_u, out.T_r, sens)
+        o = act.outputs(out.T_u, out.T_r)
+        ramp = (o.T_r_rate, o.T_r_ramp_time)
         act.advance(out.T_u, out.T_r, step)
-    return integrate(
-        held_rhs(hull, T_u, T_r, current, sens, plant), plant, step, stable_substep(hull, sens, max_substep)
-    )
+    return plant_step(hull, T_u, T_r, current, sens, plant, step, max_substep, ramp)
 
 
 def _observer_step(k, obs, meas, trend, step: float, mode: int):

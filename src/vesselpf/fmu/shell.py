@@ -91,6 +91,13 @@ NOMINALS: dict[str, float] = {
     "ddVy_known": 0.1,
     "T_u": _T_U,
     "T_r": _T_R,
+    # the rudder's motion over a step (plant.RUDDER_RAMP): what the plant does with it within the step shows in the
+    # hold error of T_r itself, and a jump between two steps (the gear reaching its target or reversing, +-R to -+R)
+    # is no hold error of theirs. Their nominals are therefore far above any value (1e4 rad/s, 1e6 s): a step control
+    # that scales its tolerance by them never rejects a step for them (a jump of 2 R made every reversal of the
+    # limited cases' gear a rejected step, down to the smallest step)
+    "T_r_rate": 1e4,
+    "T_r_ramp_time": 1e6,
     "theta": 1000.0,
     "V_x": 1.0,
     "V_y": 1.0,

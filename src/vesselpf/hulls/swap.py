@@ -26,7 +26,7 @@ from pathlib import Path
 
 from ..cases import CASES, CaseStudy
 from ..model.hull import MATRIX_ENTRIES, Vessel
-from ..model.plant import SENSITIVITIES
+from ..model.plant import COMMAND_MOTION
 from ..ssp.standard import SSD_NAME
 from ..ssp.systems import CASES as SYSTEMS
 from ..ssp.write import (
@@ -104,7 +104,7 @@ def _plant_end(plan: SwapPlan, w: Wire, adapter: bool) -> list[Wire]:
         return out
     if plan.mapping.input_kind == "force" and w.end_connector in INPUT_SIGNALS["thrust_rudder"]:
         return []  # their hull takes the generalized force instead (below)
-    if w.end_connector in SENSITIVITIES:
+    if w.end_connector in COMMAND_MOTION:
         return []  # the plain interface: their hull holds the commands over a step
     t = plan.wires[("input", w.end_connector)]
     return [Wire(w.start, w.start_connector, HULL, t.end_connector, t.factor, t.offset)]

@@ -146,12 +146,12 @@ def resolve_links(spec: SystemSpec, models: dict[str, ModelInfo]) -> list[Link]:
         fed[key] = c.label()
         links.append(Link(src[0], src[1], dst[0], dst[1], c.factor, c.offset))
     for name, m in models.items():
-        for inp in m.inputs:
-            if (name, inp) not in fed:
-                declared = any(k.name == inp for k in spec.components[name].connectors)
-                how = "declared as a connector but not connected" if declared else "not declared in the SSD"
+        declared = {k.name for k in spec.components[name].connectors}
+        for inp in m.inputs:  # an FMU input the SSD does not declare keeps its start value (SSP: not in the system)
+            if inp in declared and (name, inp) not in fed:
                 raise SystemStructureError(
-                    f"{loc}: input {name}.{inp} is unconnected ({how}); every input must be connected"
+                    f"{loc}: input {name}.{inp} is unconnected (declared as a connector but not connected); every "
+                    "declared input must be connected"
                 )
         for k in spec.components[name].connectors:
             if k.name not in m.variables:

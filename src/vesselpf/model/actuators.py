@@ -144,6 +144,7 @@ class ActuatorOutput(NamedTuple):
     T_u: float  # actual thrust [N]
     T_r: float  # actual rudder angle [rad]
     T_r_rate: float  # actual rudder rate at this instant [rad/s] (right-hand derivative)
+    T_r_ramp_time: float  # how long the rudder keeps T_r_rate with the command held [s] (0: not at the rate limit)
     rudder_saturated: float  # 1 if |command| > delta_max, else 0
     rudder_rate_limited: float  # 1 if the steering gear runs at its rate limit at this instant, else 0
     thrust_saturated: float  # 1 if the thrust command is outside [T_min, T_max], else 0
@@ -180,6 +181,7 @@ class Actuators:
             T_u,
             T_r,
             rate,
+            ramp_time(T_r, target, L.rudder_rate, L.rudder_time_constant) if limited else 0.0,
             float(abs(delta_c) > L.rudder_max),
             float(limited),
             float(not L.thrust_min <= thrust_c <= L.thrust_max),

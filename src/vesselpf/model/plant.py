@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 
 from .hull import Vec3, Vessel
+from .integrate import integrate
 
 #: the plant's state (and its FMU's outputs), at the CG: position, heading, velocity relative to the water
 STATE = ("x", "y", "psi", "u_r", "v_r", "r")
@@ -15,6 +16,11 @@ STATE = ("x", "y", "psi", "u_r", "v_r", "r")
 SENSITIVITIES = ("dT_u_du_r", "dT_u_dv_r", "dT_u_dr", "dT_r_dr")
 #: their units (command per velocity)
 SENSITIVITY_UNITS = dict(zip(SENSITIVITIES, ("N.s/m", "N.s/m", "N.s", "s"), strict=True))
+#: the rudder angle's motion over a step as a rate-limited steering gear knows it (plant inputs, actuator outputs):
+#: it moves at T_r_rate for T_r_ramp_time after the communication point, then stays (0: held)
+RUDDER_RAMP = ("T_r_rate", "T_r_ramp_time")
+#: the plant's inputs beyond the commands and the current: 0 (their start value) is the plain hold
+COMMAND_MOTION = SENSITIVITIES + RUDDER_RAMP
 
 
 def kinematics(u, v, psi, Vx, Vy, ops=math):
@@ -76,14 +82,10 @@ def stable_substep(h: Vessel, sens, max_substep: float) -> float:
     return min(max_substep, 2.5 / rate) if rate > 0 else max_substep
 
 
-def held_rhs(h: Vessel, thrust: float, rudder: float, current, sens=None, state0=None):
-    """The plant's state equation over one communication step as one function of the state, with the hull's
-    constants bound: ``plant_rhs(h, s, generalized_force(h, *commands), current)`` with the held commands, or with
-    ``expanded_commands`` if ``sens`` (at ``state0``) is given and nonzero. Same arithmetic, operation for
-    operation (identical bits, tested), without the calls: the plant FMU evaluates it four times per RK4 substep."""
+def _state_equation(h: Vessel, current):
+    """``plant_rhs`` as a function of (u_r, v_r, r, X, Y, N, psi), the hull's constants and the current bound."""
     m11, m22, m23, m32, m33 = h.m11, h.m22, h.m23, h.m32, h.m33
     d11, d22, d23, d32, d33 = h.d11, h.d22, h.d23, h.d32, h.d33
-    b11, b22, b32 = h.b11, h.b22, h.b32
     det = m22 * m33 - m23 * m32
     Vx, Vy = current
     cos, sin = math.cos, math.sin
@@ -103,6 +105,16 @@ def held_rhs(h: Vessel, thrust: float, rudder: float, current, sens=None, state0
             (m22 * f2 - m32 * f1) / det,
         )
 
+    return accelerations
+
+
+def held_rhs(h: Vessel, thrust: float, rudder: float, current, sens=None, state0=None):
+    """The plant's state equation over one communication step as one function of the state, with the hull's
+    constants bound: ``plant_rhs(h, s, generalized_force(h, *commands), current)`` with the held commands, or with
+    ``expanded_commands`` if ``sens`` (at ``state0``) is given and nonzero. Same arithmetic, operation for
+    operation (identical bits, tested), without the calls: the plant FMU evaluates it four times per RK4 substep."""
+    accelerations = _state_equation(h, current)
+    b11, b22, b32 = h.b11, h.b22, h.b32
     if sens is None or not any(sens):
         X, Y, N = b11 * thrust, b22 * rudder, b32 * rudder
 
@@ -120,3 +132,36 @@ def held_rhs(h: Vessel, thrust: float, rudder: float, current, sens=None, state0
         return accelerations(u, v, r, b11 * tu, b22 * tr, b32 * tr, s[2])
 
     return rhs_expanded
+
+
+def _ramp_rhs(h: Vessel, thrust: float, rudder: float, rate: float, current, sens, state0):
+    """``held_rhs`` with the rudder angle rudder + rate t: a function of (state, t), t since the communication
+    point (RK4 carries t as a seventh state)."""
+    accelerations = _state_equation(h, current)
+    b11, b22, b32 = h.b11, h.b22, h.b32
+    k0, k1, k2, k3 = sens if sens else (0.0, 0.0, 0.0, 0.0)
+    u0, v0, r0 = (state0[3], state0[4], state0[5]) if sens else (0.0, 0.0, 0.0)
+
+    def rhs(s):
+        u, v, r = s[3], s[4], s[5]
+        du, dv, dr = u - u0, v - v0, r - r0
+        tu, tr = thrust + k0 * du + k1 * dv + k2 * dr, rudder + rate * s[6] + k3 * dr
+        return (*accelerations(u, v, r, b11 * tu, b22 * tr, b32 * tr, s[2]), 1.0)
+
+    return rhs
+
+
+def plant_step(h: Vessel, thrust, rudder, current, sens, state, dt: float, max_substep: float, ramp=(0.0, 0.0)):
+    """The plant's state after a communication step ``dt`` (RK4 substeps, ``stable_substep``): the commands held and
+    expanded by ``sens``, the rudder angle moving at ``ramp`` = (T_r_rate, T_r_ramp_time) for the ramp time (at most
+    ``dt``) and held after it (:data:`RUDDER_RAMP`; (0, 0): held, the arithmetic of ``held_rhs`` bit for bit)."""
+    substep = stable_substep(h, sens, max_substep)
+    rate, ramp_time = ramp
+    ramp_time = min(ramp_time, dt) if rate and ramp_time > 0 else 0.0
+    if ramp_time == 0.0:
+        return integrate(held_rhs(h, thrust, rudder, current, sens, state), state, dt, substep)
+    moved = integrate(_ramp_rhs(h, thrust, rudder, rate, current, sens, state), (*state, 0.0), ramp_time, substep)[:6]
+    if ramp_time == dt:
+        return moved
+    rest = _ramp_rhs(h, thrust, rudder + rate * ramp_time, 0.0, current, sens, state)
+    return integrate(rest, (*moved, 0.0), dt - ramp_time, substep)[:6]

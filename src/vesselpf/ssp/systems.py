@@ -18,7 +18,7 @@ from pathlib import Path
 from lxml import etree
 
 from ..model.observer import CurrentEstimate
-from ..model.plant import SENSITIVITIES, STATE
+from ..model.plant import COMMAND_MOTION, SENSITIVITIES, STATE
 from ..resources import data_dir
 from .standard import NS, SSD_NAME
 from .write import ComponentDoc, Experiment, Wire, connectors_of, md_units, single_binding_ssp, ssd_xml, write_archive
@@ -74,7 +74,7 @@ ACTUATED_LOOP = Topology(
     LOOP.components[:3] + (("actuators", "actuators"),) + LOOP.components[3:],
     tuple(w for w in LOOP.wires if w.start != "controller" or w.end != "plant")
     + tuple(Wire("controller", n, "actuators", f"{n}_cmd") for n in ("T_u", "T_r") + SENSITIVITIES)
-    + _same("actuators", "plant", ("T_u", "T_r") + SENSITIVITIES),
+    + _same("actuators", "plant", ("T_u", "T_r") + COMMAND_MOTION),
 )
 
 CASES: dict[str, CaseSystem] = {
@@ -137,9 +137,11 @@ def case_ssd(case: CaseSystem, mds: Mapping[str, object], folder: Path) -> bytes
         md = mds[key]
         variables = {v.name for v in md.modelVariables}
         bound = [f for f in ssv_files if params[f] & variables]
-        components.append(
-            ComponentDoc(cname, f"resources/{md.coSimulation.modelIdentifier}.fmu", connectors_of(md), bound)
-        )
+        fed = {w.end_connector for w in case.topology.wires if w.end == cname}
+        # an input the case does not connect is not declared: it keeps its start value (the plant's RUDDER_RAMP
+        # without actuators)
+        connectors = [c for c in connectors_of(md) if c.kind != "input" or c.name in fed]
+        components.append(ComponentDoc(cname, f"resources/{md.coSimulation.modelIdentifier}.fmu", connectors, bound))
         units.update(md_units(md))
     return ssd_xml(
         case.name,
