@@ -194,3 +194,42 @@ def test_sensitivities_pass_through_an_unsaturated_static_channel_only():
     assert Actuators(RUDDER).sensitivities(0.0, 0.0, sens) == (11.0, -12.0, 13.0, 0.0)
     lag = Actuators(ActuatorLimits(thrust_time_constant=5.0))
     assert lag.sensitivities(0.0, 0.0, sens) == (0.0, 0.0, 0.0, -14.0)
+
+
+def _fine_gear(x, c0, slope, rate, lo, hi, dt, n=100_000):
+    """The pure rate-limited gear after T(t) = sat(c0 + slope t) by n small steps that stop on the target."""
+    h, d = dt / n, x
+    for i in range(n):
+        e = min(max(c0 + slope * (i + 0.5) * h, lo), hi) - d
+        d += math.copysign(min(rate * h, abs(e)), e)
+    return d
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_gear_motion_follows_a_moving_target(seed):
+    """gear_motion's pieces and end angle against small steps: catching a target that moves slower than the gear,
+    falling behind one that outruns it, a target that saturates or leaves saturation within the horizon."""
+    from vesselpf.model.actuators import gear_motion
+
+    rng = random.Random(seed)
+    R, lo, hi = math.radians(3), -math.radians(35), math.radians(35)
+    x = rng.uniform(lo, hi)
+    c0 = rng.choice([x, rng.uniform(-0.8, 0.8)])
+    slope = rng.choice([0.0, rng.uniform(-0.03, 0.03), rng.uniform(-0.2, 0.2)])
+    dt = rng.uniform(0.1, 15.0)
+    pieces, end = gear_motion(x, c0, slope, R, lo, hi, dt)
+    assert sum(d for _, d in pieces) == pytest.approx(dt, rel=1e-12)
+    assert all(abs(r) <= R for r, _ in pieces)
+    assert end == pytest.approx(x + sum(r * d for r, d in pieces), abs=1e-12)
+    assert end == pytest.approx(_fine_gear(x, c0, slope, R, lo, hi, dt), abs=2 * R * dt / 100_000 + 1e-12)
+
+
+def test_held_command_pieces_are_the_ramp_of_before():
+    """slope 0: one ramp at R to the held target (T_r_rate, T_r_ramp_time as servo_rate and ramp_time give them)."""
+    lim = ActuatorLimits(rudder_max=math.radians(35), rudder_rate=math.radians(3))
+    act = Actuators(lim, rudder0=0.1)
+    out = act.outputs(0.0, -0.2)
+    assert (out.T_r_rate, out.T_r_ramp_time) == (-lim.rudder_rate, ramp_time(0.1, -0.2, lim.rudder_rate, 0.0))
+    assert (out.T_r_rate_2, out.T_r_ramp_time_2) == (0.0, 0.0)
+    moving = act.outputs(0.0, 0.1, 0.01)  # on the target, which moves at 0.01 rad/s: the gear follows it
+    assert moving.T_r_rate == 0.01 and moving.T_r_ramp_time == pytest.approx((lim.rudder_max - 0.1) / 0.01)

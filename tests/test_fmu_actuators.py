@@ -5,7 +5,10 @@ import math
 import random
 import struct
 
-from vesselpf.model.actuators import ActuatorLimits, Actuators
+import pytest
+
+from vesselpf.model.actuators import ActuatorLimits, Actuators, command_slope
+from vesselpf.model.sampled_motion import SampleMemory, previous
 
 OUT = ["T_u", "T_r", "T_r_rate", "T_r_ramp_time", "rudder_saturated", "rudder_rate_limited", "thrust_saturated"]
 LIMITS = {"rudder_max": math.radians(35), "rudder_rate": math.radians(3), "thrust_min": -0.5e6, "thrust_max": 1e6}
@@ -29,20 +32,24 @@ def test_start_values_are_the_identity_bit_for_bit(built_fmus, open_fmu):
     assert fmu.errors() == []
 
 
-def test_the_fmu_is_the_law_step_by_step(built_fmus, open_fmu):
-    """A rate-limited rudder, a thrust lag: the outputs after each step are those of model/actuators.py."""
+@pytest.mark.parametrize("extrapolation", [0, 1])
+def test_the_fmu_is_the_law_step_by_step(built_fmus, open_fmu, extrapolation):
+    """A rate-limited rudder, a thrust lag: the outputs after each step are those of model/actuators.py, with the
+    rudder command held (command_extrapolation = 0) or extrapolated at the slope of its last two samples (1)."""
     fmu = open_fmu(built_fmus["actuators"])
     params = dict(LIMITS, thrust_time_constant=4.0, rudder0=0.1)
-    fmu.initialize(**params)
+    fmu.initialize(command_extrapolation=extrapolation, **params)
     law = Actuators(ActuatorLimits(**{k: v for k, v in params.items() if k != "rudder0"}), rudder0=0.1)
-    rng = random.Random(5)
+    rng, memory, h = random.Random(5), SampleMemory(), 0.05
     for k in range(300):
-        T_c, d_c = rng.uniform(-2e6, 3e6), rng.choice([-6248.0, 0.3, -0.1, rng.uniform(-1, 1)])
+        T_c, d_c = rng.uniform(-2e6, 3e6), rng.choice([-6248.0, 0.3, -0.1, 0.1 + 0.01 * k, rng.uniform(-1, 1)])
         fmu.set(T_u_cmd=T_c, T_r_cmd=d_c)
-        expected = law.outputs(T_c, d_c)
+        memory, before = previous(memory, fmu.time, d_c)  # the time the FMU is stepped from
+        slope = command_slope(law.limits, before, fmu.time, d_c) if extrapolation else 0.0
+        expected = law.outputs(T_c, d_c, slope)
         assert fmu.get(*OUT) == [getattr(expected, n) for n in OUT], k
-        assert fmu.step(0.05) == 0
-        law.advance(T_c, d_c, 0.05)
+        assert fmu.step(h) == 0
+        law.advance(T_c, d_c, h, slope)
     assert fmu.errors() == []
 
 

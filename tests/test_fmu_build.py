@@ -42,7 +42,16 @@ EXPECTED_DEPENDENCIES = {
         **{n: {"T_u_cmd"} for n in ("T_u", "thrust_saturated", "thrust_deficit")},
         **{
             n: {"T_r_cmd"}
-            for n in ("T_r", "T_r_rate", "T_r_ramp_time", "rudder_saturated", "rudder_rate_limited", "rudder_deficit")
+            for n in (
+                "T_r",
+                "T_r_rate",
+                "T_r_ramp_time",
+                "T_r_rate_2",
+                "T_r_ramp_time_2",
+                "rudder_saturated",
+                "rudder_rate_limited",
+                "rudder_deficit",
+            )
         },
         # the sensitivities passed on: their own input and the channel's command (saturated or not)
         **{n: {f"{n}_cmd", "T_u_cmd"} for n in ("dT_u_du_r", "dT_u_dv_r", "dT_u_dr")},
@@ -96,7 +105,8 @@ def test_interface_names_match_the_spec(built_fmus):
     """Every variable name of docs/fmu-interfaces.md, with its causality."""
     spec = {
         "plant": {
-            "input": "T_u T_r V_x V_y dT_u_du_r dT_u_dv_r dT_u_dr dT_r_dr T_r_rate T_r_ramp_time",
+            "input": "T_u T_r V_x V_y dT_u_du_r dT_u_dv_r dT_u_dr dT_r_dr T_r_rate T_r_ramp_time T_r_rate_2 "
+            "T_r_ramp_time_2",
             "output": "x y psi u_r v_r r",
             "parameter": "m11 m22 m23 m32 m33 d11 d22 d23 d32 d33 b11 b22 b32 x0 y0 psi0 u0 v0 r0 max_substep",
         },
@@ -116,10 +126,11 @@ def test_interface_names_match_the_spec(built_fmus):
         "current": {"input": "theta", "output": "V_x V_y switched", "parameter": "Vx1 Vy1 Vx2 Vy2 switch_theta"},
         "actuators": {
             "input": "T_u_cmd T_r_cmd dT_u_du_r_cmd dT_u_dv_r_cmd dT_u_dr_cmd dT_r_dr_cmd",
-            "output": "T_u T_r T_r_rate T_r_ramp_time rudder_saturated rudder_rate_limited thrust_saturated "
+            "output": "T_u T_r T_r_rate T_r_ramp_time T_r_rate_2 T_r_ramp_time_2 rudder_saturated "
+            "rudder_rate_limited thrust_saturated "
             "rudder_deficit thrust_deficit dT_u_du_r dT_u_dv_r dT_u_dr dT_r_dr",
             "parameter": "rudder_max rudder_rate rudder_time_constant thrust_min thrust_max thrust_time_constant "
-            "rudder0 thrust0",
+            "rudder0 thrust0 command_extrapolation",
         },
         "adapter": {
             "input": "x_hull y_hull psi_hull u_hull v_hull r_hull V_x V_y",

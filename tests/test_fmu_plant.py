@@ -9,6 +9,7 @@ from fmpy import simulate_fmu
 from vesselpf.model.hull import SUPPLY_VESSEL, Vessel
 from vesselpf.model.integrate import integrate
 from vesselpf.model.plant import (
+    RUDDER_RAMP,
     SENSITIVITIES,
     expanded_commands,
     feedback_rate,
@@ -75,9 +76,9 @@ def test_expanded_commands_within_the_step(built_fmus, open_fmu):
     assert fmu.errors() == []
 
 
-def _ramped_reference(state, thrust, rudder, rate, ramp_time, current, dt, substep=1e-3):
-    """The plant over ``dt`` with the rudder angle rudder + rate min(t, ramp_time): fine RK4 of plant_rhs on each
-    smooth piece (independent of plant.plant_step)."""
+def _ramped_reference(state, thrust, rudder, pieces, current, dt, substep=1e-3):
+    """The plant over ``dt`` with the rudder angle moving by (rate, duration) ``pieces``, then held: fine RK4 of
+    plant_rhs on each smooth piece (independent of plant.plant_step)."""
 
     def piece(s, rudder0, rate, duration):
         def rhs(z):
@@ -86,22 +87,30 @@ def _ramped_reference(state, thrust, rudder, rate, ramp_time, current, dt, subst
 
         return integrate(rhs, (*s, 0.0), duration, substep)[:6] if duration > 0 else s
 
-    first = min(ramp_time, dt)
-    return piece(piece(state, rudder, rate, first), rudder + rate * first, 0.0, dt - first)
+    t, angle = 0.0, rudder
+    for rate, duration in pieces:
+        duration = min(duration, dt - t)
+        state, angle, t = piece(state, angle, rate, duration), angle + rate * duration, t + duration
+    return piece(state, angle, 0.0, dt - t)
 
 
-@pytest.mark.parametrize("ramp_time", [0.3, 2.0])
-def test_the_rudder_ramps_within_the_step(built_fmus, open_fmu, ramp_time):
-    """T_r_rate, T_r_ramp_time (a steering gear at its rate limit): the rudder angle moves at the rate for the ramp
-    time within the step (shorter or longer than the step), then stays; the next step starts from the new T_r."""
+RATE = -math.radians(3)
+
+
+@pytest.mark.parametrize(
+    "ramp", [(RATE, 0.3, 0.0, 0.0), (RATE, 2.0, 0.0, 0.0), (RATE, 0.3, 0.01, 0.4), (RATE, 0.3, 0.01, 5.0)]
+)
+def test_the_rudder_ramps_within_the_step(built_fmus, open_fmu, ramp):
+    """T_r_rate, T_r_ramp_time, T_r_rate_2, T_r_ramp_time_2 (a rate-limited steering gear): the rudder angle moves at
+    the first rate for the first time within the step (shorter or longer than the step), then at the second, then
+    stays; the next step starts from the new T_r."""
     fmu = open_fmu(built_fmus["plant"])
     start = dict(x0=10.0, y0=-3.0, psi0=0.4, u0=2.0, v0=-0.1, r0=0.002, max_substep=0.05)
     fmu.initialize(**start)
-    rate = -math.radians(3)
-    fmu.set(T_u=3e5, T_r=0.05, V_x=-0.4, V_y=1.0, T_r_rate=rate, T_r_ramp_time=ramp_time)
+    fmu.set(T_u=3e5, T_r=0.05, V_x=-0.4, V_y=1.0, **dict(zip(RUDDER_RAMP, ramp)))
     state = tuple(start[k] for k in ("x0", "y0", "psi0", "u0", "v0", "r0"))
     assert fmu.step(1.0) == 0
-    want = _ramped_reference(state, 3e5, 0.05, rate, ramp_time, (-0.4, 1.0), 1.0)
+    want = _ramped_reference(state, 3e5, 0.05, [ramp[:2], ramp[2:]], (-0.4, 1.0), 1.0)
     assert fmu.get(*STATE) == pytest.approx(want, rel=1e-9, abs=1e-9)
     held = integrate(held_rhs(SUPPLY_VESSEL, 3e5, 0.05, (-0.4, 1.0)), state, 1.0, 0.05)
     assert abs(fmu.get("r")[0] - held[5]) > 1e-6  # the ramp changes the step (it is not the hold)

@@ -31,7 +31,7 @@ def test_columns_are_the_actuator_fmu_outputs(limited80, built_fmus):
 
     md = read_model_description(str(built_fmus["actuators"]))
     outputs = [v.name for v in md.modelVariables if v.causality == "output"]
-    assert len(outputs) == 13 and all(f"actuators.{n}" in limited80.columns for n in outputs)
+    assert len(outputs) == 15 and all(f"actuators.{n}" in limited80.columns for n in outputs)
 
 
 def test_limits_hold_over_the_run(limited80):

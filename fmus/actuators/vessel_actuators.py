@@ -10,8 +10,15 @@ FMU is the identity, bit for bit.
 """
 
 from vesselpf.fmu.shell import VesselFmu
-from vesselpf.model.actuators import LIMIT_PARAMETERS, ActuatorOutput, Actuators, limits_from_parameters
+from vesselpf.model.actuators import (
+    LIMIT_PARAMETERS,
+    ActuatorOutput,
+    Actuators,
+    command_slope,
+    limits_from_parameters,
+)
 from vesselpf.model.plant import SENSITIVITIES, SENSITIVITY_UNITS
+from vesselpf.model.sampled_motion import SampleMemory, previous
 
 COMMANDS = ("T_u_cmd", "T_r_cmd")
 _THRUST, _RUDDER = ("T_u_cmd",), ("T_r_cmd",)
@@ -40,8 +47,16 @@ OUTPUTS = {
     ),
     "T_r_ramp_time": (
         "s",
-        "how long the rudder keeps moving at T_r_rate with T_r_cmd held (the steering gear at its rate limit); "
-        "0 otherwise. With T_r_rate: the rudder's motion over the next step, for the plant (plant.RUDDER_RAMP)",
+        "how long the rudder keeps moving at T_r_rate (the steering gear at its rate limit, or following the "
+        "extrapolated command); 0: it rests. With the next two: its motion over the next step, for the plant "
+        "(plant.RUDDER_RAMP)",
+        _RUDDER,
+        False,
+    ),
+    "T_r_rate_2": ("rad/s", "the rudder's rate after T_r_ramp_time (a second piece of its motion)", _RUDDER, False),
+    "T_r_ramp_time_2": (
+        "s",
+        "how long the second piece lasts; then the rudder rests (0: no second piece)",
         _RUDDER,
         False,
     ),
@@ -65,7 +80,8 @@ class VesselActuators(VesselFmu):
         "Steering gear (rudder saturation, rate limit, first-order servo) and propulsion (thrust saturation, "
         "first-order lag) between the guidance-controller and the hull; identity with every limit off; vesselpf"
     )
-    internal_state = ("_state",)  # (rudder angle, thrust); the cached outputs are recomputed after a restore
+    #: (rudder angle, thrust) and the last rudder commands; the cached outputs are recomputed after a restore
+    internal_state = ("_state", "_commands")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -73,6 +89,15 @@ class VesselActuators(VesselFmu):
         self.input("T_r_cmd", 0.0, "rad", "commanded rudder angle (the controller's T_r)")
         for name, (unit, what) in {**PARAMETERS, **INITIAL}.items():
             self.parameter(name, 0.0, unit, what)
+        self.parameter(
+            "command_extrapolation",
+            1,
+            "1",
+            "1: over a step a pure rate-limited gear follows its command extrapolated at the slope of the last two "
+            "samples (both inside the rudder limits; else held); 0: the command is held (docs/master.md)",
+            integer=True,
+        )
+        self._commands = SampleMemory()  # the rudder commands of the last two steps
         self.act = Actuators()
         self._state = (self.act.rudder, self.act.thrust)
         self._out = None  # cached outputs for the current inputs and state (None: to compute)
@@ -91,23 +116,35 @@ class VesselActuators(VesselFmu):
         return Actuators(limits, self.value("rudder0"), self.value("thrust0"))
 
     def configure(self):
+        mode = self.value("command_extrapolation")
+        if mode not in (0, 1):
+            raise ValueError(f"parameter command_extrapolation = {mode!r} must be 0 or 1")
         self.act = self._law()
         self._state = (self.act.rudder, self.act.thrust)
+        self._commands = SampleMemory()
         self._out = self._sens = None
 
     def restored(self):
         self._out = self._sens = None
+        self._commands = SampleMemory(*self._commands)  # a serialized state brings it back as a plain sequence
         if self._config_error is None:
             self.act = self._law()
 
     def inputs_changed(self):
         self._out = self._sens = None
 
+    def slope(self, t: float, memory: SampleMemory) -> float:
+        """The rudder command's extrapolation slope at ``t`` from the samples of ``memory`` (0 if switched off)."""
+        if not self.value("command_extrapolation") or memory.last is None:
+            return 0.0
+        before = memory.last if memory.last[0] < t else memory.before
+        return command_slope(self.act.limits, before, t, self.value("T_r_cmd"))
+
     def outputs(self) -> ActuatorOutput:
         """The outputs at the current commands and state (cached until a command or the state changes)."""
         if self._out is None:
             self.act.rudder, self.act.thrust = self._state
-            self._out = self.act.outputs(*self.values(COMMANDS))
+            self._out = self.act.outputs(*self.values(COMMANDS), self.slope(self._now, self._commands))
         return self._out
 
     def sensitivities(self) -> tuple:
@@ -117,8 +154,13 @@ class VesselActuators(VesselFmu):
         return self._sens
 
     def step(self, t, dt):
+        # the times of the command samples are those the outputs were computed at (the end of the last step, which
+        # a master's t_0 + k h may differ from in the last bit): the gear then moves as the plant was told
+        now = self._now
         self.act.rudder, self.act.thrust = self._state
-        self.act.advance(*self.values(COMMANDS), dt)
+        slope = self.slope(now, self._commands)
+        self.act.advance(*self.values(COMMANDS), dt, slope)
+        self._commands = previous(self._commands, now, self.value("T_r_cmd"))[0]
         self._state = (self.act.rudder, self.act.thrust)
         self._out = None
         return None

@@ -2,9 +2,10 @@
 
 The optional inputs ``dT_u_du_r`` ... ``dT_r_dr`` (default 0: plain hold) give the commands' first-order dependence on
 the velocities; the plant then applies ``plant.expanded_commands`` within the step, so the fast velocity feedback
-of the controller acts inside the step instead of once per step (docs/master.md). The optional inputs ``T_r_rate`` and
-``T_r_ramp_time`` (default 0: held) say how the rudder angle moves over the step: at that rate for that time, then
-it stays (a steering gear at its rate limit; ``plant.plant_step``).
+of the controller acts inside the step instead of once per step (docs/master.md). The optional inputs ``T_r_rate``,
+``T_r_ramp_time``, ``T_r_rate_2``, ``T_r_ramp_time_2`` (default 0: held) say how the rudder angle moves over the
+step: at the first rate for the first time, then at the second for the second, then it stays (a rate-limited
+steering gear; ``plant.plant_step``).
 """
 
 from vesselpf.fmu.shell import VesselFmu, declare_hull, first_non_finite, hull_from
@@ -36,13 +37,18 @@ class VesselPlant(VesselFmu):
                 SENSITIVITY_UNITS[name],
                 f"sensitivity of the command {what} (0: the command is held over the step)",
             )
-        self.input("T_r_rate", 0.0, "rad/s", "rate of the rudder angle over the step, for T_r_ramp_time (0: held)")
-        self.input(
-            "T_r_ramp_time",
-            0.0,
-            "s",
-            "time after the communication point during which the rudder angle moves at T_r_rate, then stays",
-        )
+        for name, unit, what in zip(
+            RUDDER_RAMP,
+            ("rad/s", "s", "rad/s", "s"),
+            (
+                "rate of the rudder angle over the step, for T_r_ramp_time (0: held)",
+                "time after the communication point during which the rudder angle moves at T_r_rate",
+                "rate of the rudder angle after T_r_ramp_time, for T_r_ramp_time_2",
+                "time the second rate lasts; then the rudder angle stays",
+            ),
+            strict=True,
+        ):
+            self.input(name, 0.0, unit, what)
         declare_hull(self, SUPPLY_VESSEL)
         for name, unit, what in zip(
             INITIAL,

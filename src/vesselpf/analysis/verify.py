@@ -23,13 +23,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..cases import CASES, CaseStudy
-from ..model.actuators import Actuators
+from ..model.actuators import Actuators, command_slope
 from ..model.control import ControlError, Controller
 from ..model.guidance import current_in_path_frame, wrap_angle
 from ..model.integrate import integrate
 from ..model.observer import estimate, initial_state, observer_rhs, predicted_step, trend_step
 from ..model.plant import plant_step
-from ..model.sampled_motion import SampleMemory, remember
+from ..model.sampled_motion import SampleMemory, previous, remember
 from .reference import ClosedLoop, Mode, ReferenceResult, ReferenceSolveError, solve_reference
 
 #: compared quantities: column -> (label, unit)
@@ -83,17 +83,18 @@ def snapshot_build(case: CaseStudy, dest) -> tuple[str, str]:
     return str(target), src
 
 
-def _plant_step(hull, plant, out, act, sens, current, step: float, max_substep: float):
-    """The plant FMU's doStep: the commands (through the actuators, whose state advances too) held over ``step``,
-    expanded in the velocities by the sensitivities they pass on, RK4 substeps kept stable for that feedback."""
+def _plant_step(hull, plant, out, act, sens, current, step: float, max_substep: float, slope: float = 0.0):
+    """The plant FMU's doStep: the commands (through the actuators, whose state advances too, the rudder after its
+    command extrapolated at ``slope``) held over ``step``, expanded in the velocities by the sensitivities they pass
+    on, the rudder moving within the step as the actuators say, RK4 substeps kept stable for that feedback."""
     T_u, T_r = act.actual(out.T_u, out.T_r) if act is not None else out[:2]
     ramp = (0.0, 0.0)
     if act is not None:
         if sens is not None:
             sens = act.sensitivities(out.T_u, out.T_r, sens)
-        o = act.outputs(out.T_u, out.T_r)
-        ramp = (o.T_r_rate, o.T_r_ramp_time)
-        act.advance(out.T_u, out.T_r, step)
+        o = act.outputs(out.T_u, out.T_r, slope)
+        ramp = (o.T_r_rate, o.T_r_ramp_time, o.T_r_rate_2, o.T_r_ramp_time_2)
+        act.advance(out.T_u, out.T_r, step, slope)
     return plant_step(hull, T_u, T_r, current, sens, plant, step, max_substep, ramp)
 
 
@@ -138,7 +139,7 @@ def zoh_loop(
     hull, k, law = loop.hull, loop.obs_gains, loop.current_law
     ctl = Controller(case.controller_hull, loop.path, case.gains)
     plant = tuple(case.initial_cg())
-    obs, theta, memory = initial_state(plant[0], plant[1]), float(case.theta0), SampleMemory()
+    obs, theta, memory, commands = initial_state(plant[0], plant[1]), float(case.theta0), SampleMemory(), SampleMemory()
     switched = law.switched(False, theta)
     act = Actuators(case.actuator_limits) if loop.act is not None else None
     n_steps = int(round(stop / step))
@@ -163,8 +164,11 @@ def zoh_loop(
             break
         meas = plant
         memory, trend = remember(memory, t, meas)
+        now = (n - 1) * step + step if n else 0.0  # the actuator FMU's time: the end of its last step
+        commands, before = previous(commands, now, out.T_r)  # its command_extrapolation = 1
+        slope = command_slope(act.limits, before, now, out.T_r) if act is not None else 0.0
         sens = ctl.sensitivities(meas) if sensitivities else None
-        plant = _plant_step(hull, plant, out, act, sens, loop.current(switched), step, plant_substep)
+        plant = _plant_step(hull, plant, out, act, sens, loop.current(switched), step, plant_substep, slope)
         obs = _observer_step(k, obs, meas, trend, step, predict_observer)
         pose_trend = trend if predict_pose == 2 else None
         theta = ctl.advance_theta(theta, meas, est.Vx_hat, est.Vy_hat, step, theta_substep, predict_pose, pose_trend)

@@ -98,6 +98,8 @@ NOMINALS: dict[str, float] = {
     # limited cases' gear a rejected step, down to the smallest step)
     "T_r_rate": 1e4,
     "T_r_ramp_time": 1e6,
+    "T_r_rate_2": 1e4,
+    "T_r_ramp_time_2": 1e6,
     "theta": 1000.0,
     "V_x": 1.0,
     "V_y": 1.0,

@@ -81,6 +81,58 @@ def ramp_time(x: float, target: float, rate: float, tau: float) -> float:
     return max(0.0, (abs(target - x) - rate * tau) / rate)
 
 
+#: the longest time [s] a rudder piece of :func:`gear_motion` reports (an output must be finite; longer than any step)
+HORIZON = 1e4
+
+
+def _target_segments(c0: float, slope: float, lo: float, hi: float, horizon: float):
+    """T(t) = sat(c0 + slope t, lo, hi) on [0, horizon] as (start, end, T(start), dT/dt) pieces."""
+    cuts = sorted(t for t in ((lo - c0) / slope, (hi - c0) / slope) if 0.0 < t < horizon) if slope else []
+    bounds = [0.0, *cuts, horizon]
+    segments = []
+    for a, b in zip(bounds, bounds[1:]):
+        inside = lo < c0 + slope * 0.5 * (a + b) < hi
+        segments.append((a, b, saturate(c0 + slope * a, lo, hi), slope if inside else 0.0))
+    return segments
+
+
+def gear_motion(x: float, c0: float, slope: float, rate: float, lo: float, hi: float, horizon: float = HORIZON):
+    """A pure rate-limited gear, delta' = rate sign(T - delta) (Filippov: delta = T while |T'| <= rate), from
+    ``x`` after the target T(t) = sat(c0 + slope t, lo, hi): its motion as (rate, duration) pieces over ``horizon``
+    and its angle at the end, exact. slope = 0 (a held command): a ramp at ``rate`` to the target, then rest."""
+    pieces, d = [], x
+
+    def add(r: float, dur: float) -> None:
+        if dur > 0.0:
+            if pieces and pieces[-1][0] == r:
+                pieces[-1] = (r, pieces[-1][1] + dur)
+            else:
+                pieces.append((r, dur))
+
+    for a, b, Ta, q in _target_segments(c0, slope, lo, hi, horizon):
+        t = a
+        while t < b:
+            T = Ta + q * (t - a)
+            e = T - d
+            if e == 0.0:  # on the target: follow it, or fall behind if it outruns the gear
+                r = q if abs(q) <= rate else math.copysign(rate, q)
+                add(r, b - t)
+                d = Ta + q * (b - a) if r == q else d + r * (b - t)
+                break
+            r = math.copysign(rate, e)
+            closing = rate - math.copysign(1.0, e) * q  # how fast |e| shrinks
+            if closing > 0.0 and t + abs(e) / closing < b:
+                tc = abs(e) / closing
+                add(r, tc)
+                t += tc
+                d = Ta + q * (t - a)  # caught it, exactly on the target
+                continue
+            add(r, b - t)
+            d += r * (b - t)
+            break
+    return pieces, d
+
+
 @dataclass(frozen=True)
 class ActuatorLimits:
     """Limits and dynamics of the two actuators; the defaults switch every one off (the paper's ideal actuators)."""
@@ -144,7 +196,9 @@ class ActuatorOutput(NamedTuple):
     T_u: float  # actual thrust [N]
     T_r: float  # actual rudder angle [rad]
     T_r_rate: float  # actual rudder rate at this instant [rad/s] (right-hand derivative)
-    T_r_ramp_time: float  # how long the rudder keeps T_r_rate with the command held [s] (0: not at the rate limit)
+    T_r_ramp_time: float  # how long the rudder keeps T_r_rate [s] (0: it rests at once)
+    T_r_rate_2: float  # the rudder's rate after that [rad/s] (a pure rate limit following an extrapolated command)
+    T_r_ramp_time_2: float  # for how long [s]; then it rests (0: no second piece)
     rudder_saturated: float  # 1 if |command| > delta_max, else 0
     rudder_rate_limited: float  # 1 if the steering gear runs at its rate limit at this instant, else 0
     thrust_saturated: float  # 1 if the thrust command is outside [T_min, T_max], else 0
@@ -168,20 +222,41 @@ class Actuators:
         T_u = self.thrust if L.thrust_dynamic else L.thrust_target(thrust_c)
         return T_u, T_r
 
-    def outputs(self, thrust_c: float, delta_c: float) -> ActuatorOutput:
+    def rudder_pieces(self, delta_c: float, slope: float = 0.0) -> tuple[float, float, float, float]:
+        """The rudder's motion from now as (rate, duration, rate 2, duration 2), then rest: a pure rate limit after
+        the command extrapolated at ``slope`` (:func:`gear_motion`); else the ramp at the rate limit to the held
+        target (a servo with a lag approaches it exponentially after the ramp: not described)."""
+        L = self.limits
+        if not L.rudder_dynamic:
+            return 0.0, 0.0, 0.0, 0.0
+        target = L.rudder_target(delta_c)
+        if L.rudder_rate < INF and L.rudder_time_constant == 0.0:
+            pieces, _ = gear_motion(self.rudder, delta_c, slope, L.rudder_rate, -L.rudder_max, L.rudder_max)
+            if pieces and pieces[-1][0] == 0.0:  # a rest at the end: nothing moves after the moving pieces
+                pieces = pieces[:-1]
+            (r1, t1), (r2, t2) = (pieces + [(0.0, 0.0), (0.0, 0.0)])[:2]
+            return r1, t1, r2, t2
+        rate = servo_rate(self.rudder, target, L.rudder_rate, L.rudder_time_constant)
+        ramp = ramp_time(self.rudder, target, L.rudder_rate, L.rudder_time_constant)
+        return (rate, ramp, 0.0, 0.0) if ramp > 0 else (rate, 0.0, 0.0, 0.0)
+
+    def outputs(self, thrust_c: float, delta_c: float, slope: float = 0.0) -> ActuatorOutput:
+        """The outputs now; ``slope``: the rudder command's extrapolation rate (:func:`command_slope`)."""
         L = self.limits
         T_u, T_r = self.actual(thrust_c, delta_c)
         target = L.rudder_target(delta_c)
         if L.rudder_dynamic:
-            rate = servo_rate(T_r, target, L.rudder_rate, L.rudder_time_constant)
             limited = L.rudder_rate < INF and abs(target - T_r) > L.rudder_rate * L.rudder_time_constant
         else:
-            rate, limited = 0.0, False
+            limited = False
+        rate, ramp, rate2, ramp2 = self.rudder_pieces(delta_c, slope)
         return ActuatorOutput(
             T_u,
             T_r,
             rate,
-            ramp_time(T_r, target, L.rudder_rate, L.rudder_time_constant) if limited else 0.0,
+            ramp,
+            rate2,
+            ramp2,
             float(abs(delta_c) > L.rudder_max),
             float(limited),
             float(not L.thrust_min <= thrust_c <= L.thrust_max),
@@ -202,15 +277,30 @@ class Actuators:
         zero = 0.0
         return (*(sens[:3] if thrust else (zero, zero, zero)), sens[3] if rudder else zero)
 
-    def advance(self, thrust_c: float, delta_c: float, dt: float) -> None:
-        """Move the states over ``dt`` with both commands held (exact)."""
+    def advance(self, thrust_c: float, delta_c: float, dt: float, slope: float = 0.0) -> None:
+        """Move the states over ``dt`` with both commands held (exact); a pure rate-limited rudder after its command
+        extrapolated at ``slope`` if that is nonzero (:func:`gear_motion`, exact)."""
         L = self.limits
-        if L.rudder_dynamic:
+        if slope and L.rudder_rate < INF and L.rudder_time_constant == 0.0:
+            self.rudder = gear_motion(self.rudder, delta_c, slope, L.rudder_rate, -L.rudder_max, L.rudder_max, dt)[1]
+        elif L.rudder_dynamic:
             self.rudder = servo_advance(
                 self.rudder, L.rudder_target(delta_c), L.rudder_rate, L.rudder_time_constant, dt
             )
         if L.thrust_dynamic:
             self.thrust = servo_advance(self.thrust, L.thrust_target(thrust_c), INF, L.thrust_time_constant, dt)
+
+
+def command_slope(limits: ActuatorLimits, before, t: float, delta_c: float) -> float:
+    """The slope at which the rudder command is extrapolated over the next step: that of its last two samples,
+    ``before`` = (time, command) and (t, delta_c), when both are inside the rudder limits; else 0 (held: a
+    saturated command says nothing about where the target goes)."""
+    if before is None or not t > before[0]:
+        return 0.0
+    c0 = before[1]
+    if not (abs(c0) <= limits.rudder_max and abs(delta_c) <= limits.rudder_max):
+        return 0.0
+    return (delta_c - c0) / (t - before[0])
 
 
 #: the actuator FMU's parameters that make up :class:`ActuatorLimits` (0 switches a limit off, see below)

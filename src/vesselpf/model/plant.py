@@ -17,8 +17,9 @@ SENSITIVITIES = ("dT_u_du_r", "dT_u_dv_r", "dT_u_dr", "dT_r_dr")
 #: their units (command per velocity)
 SENSITIVITY_UNITS = dict(zip(SENSITIVITIES, ("N.s/m", "N.s/m", "N.s", "s"), strict=True))
 #: the rudder angle's motion over a step as a rate-limited steering gear knows it (plant inputs, actuator outputs):
-#: it moves at T_r_rate for T_r_ramp_time after the communication point, then stays (0: held)
-RUDDER_RAMP = ("T_r_rate", "T_r_ramp_time")
+#: it moves at T_r_rate for T_r_ramp_time after the communication point, then at T_r_rate_2 for T_r_ramp_time_2,
+#: then stays (0: held)
+RUDDER_RAMP = ("T_r_rate", "T_r_ramp_time", "T_r_rate_2", "T_r_ramp_time_2")
 #: the plant's inputs beyond the commands and the current: 0 (their start value) is the plain hold
 COMMAND_MOTION = SENSITIVITIES + RUDDER_RAMP
 
@@ -151,17 +152,25 @@ def _ramp_rhs(h: Vessel, thrust: float, rudder: float, rate: float, current, sen
     return rhs
 
 
-def plant_step(h: Vessel, thrust, rudder, current, sens, state, dt: float, max_substep: float, ramp=(0.0, 0.0)):
+def plant_step(h: Vessel, thrust, rudder, current, sens, state, dt: float, max_substep: float, ramp=(0.0,) * 4):
     """The plant's state after a communication step ``dt`` (RK4 substeps, ``stable_substep``): the commands held and
-    expanded by ``sens``, the rudder angle moving at ``ramp`` = (T_r_rate, T_r_ramp_time) for the ramp time (at most
-    ``dt``) and held after it (:data:`RUDDER_RAMP`; (0, 0): held, the arithmetic of ``held_rhs`` bit for bit)."""
+    expanded by ``sens``, the rudder angle moving as ``ramp`` = (T_r_rate, T_r_ramp_time, T_r_rate_2,
+    T_r_ramp_time_2) says (:data:`RUDDER_RAMP`), one smooth piece at a time, and held after it (all 0: held, the
+    arithmetic of ``held_rhs`` bit for bit)."""
     substep = stable_substep(h, sens, max_substep)
-    rate, ramp_time = ramp
-    ramp_time = min(ramp_time, dt) if rate and ramp_time > 0 else 0.0
-    if ramp_time == 0.0:
+    pieces, t = [], 0.0
+    for rate, duration in ((ramp[0], ramp[1]), (ramp[2], ramp[3]) if len(ramp) > 2 else (0.0, 0.0)):
+        duration = min(duration, dt - t) if duration > 0 else 0.0
+        if duration > 0.0:
+            pieces.append((rate, duration))
+            t += duration
+    if not any(rate for rate, _ in pieces):
         return integrate(held_rhs(h, thrust, rudder, current, sens, state), state, dt, substep)
-    moved = integrate(_ramp_rhs(h, thrust, rudder, rate, current, sens, state), (*state, 0.0), ramp_time, substep)[:6]
-    if ramp_time == dt:
-        return moved
-    rest = _ramp_rhs(h, thrust, rudder + rate * ramp_time, 0.0, current, sens, state)
-    return integrate(rest, (*moved, 0.0), dt - ramp_time, substep)[:6]
+    if t < dt:
+        pieces.append((0.0, dt - t))
+    s, angle = tuple(state), rudder
+    for rate, duration in pieces:
+        rhs = _ramp_rhs(h, thrust, angle, rate, current, sens, state)
+        s = integrate(rhs, (*s, 0.0), duration, substep)[:6]
+        angle += rate * duration
+    return s

@@ -68,11 +68,17 @@ class SampleMemory(NamedTuple):
     before: tuple | None = None
 
 
-def remember(memory: SampleMemory, t: float, motion) -> tuple[SampleMemory, MotionTrend | None]:
-    """The memory after a step from ``t`` with the sampled ``motion``, and the trend from the sample before (None
-    for the first step). A step retried from the same ``t`` (after a rejected one) keeps the earlier sample."""
+def previous(memory: SampleMemory, t: float, sample) -> tuple[SampleMemory, tuple | None]:
+    """The memory after a step from ``t`` with ``sample``, and the (time, sample) before it (None for the first step).
+    A step retried from the same ``t`` (after a rejected one) keeps the earlier sample."""
     before = memory.before if memory.last is not None and memory.last[0] == t else memory.last
-    new = SampleMemory((t, tuple(motion)), before)
-    if before is None or not t > before[0]:
+    new = SampleMemory((t, tuple(sample) if isinstance(sample, (tuple, list)) else sample), before)
+    return new, (before if before is not None and t > before[0] else None)
+
+
+def remember(memory: SampleMemory, t: float, motion) -> tuple[SampleMemory, MotionTrend | None]:
+    """:func:`previous` for the CG motion, with the trend from the sample before (None for the first step)."""
+    new, before = previous(memory, t, motion)
+    if before is None:
         return new, None
     return new, motion_trend(before[1], motion, t - before[0])

@@ -64,8 +64,9 @@ LOOP = Topology(
 STEP_CONTROL = {"tolerance": 2e-3, "relative_tolerance": 2e-2, "max_step": 0.5}
 #: ... of the limited cases: the same tolerances, steps of at most 0.25 s. Through a rate-limited steering gear the
 #: rudder does not follow the yaw rate within a step (its sensitivity is 0), so the boosted yaw loop is sampled at
-#: the macro step: at 0.5 s it settled into a 0.47 m limit cycle before the zig-zag's corner, at 0.25 s and below
-#: the errors settle as at 0.02 s (measured; docs/master.md)
+#: the macro step: with the rudder held over the plant's step, 0.5 s steps settled into a 0.47 m limit cycle before
+#: the zig-zag's corner. With the rudder's motion within the step (plant.RUDDER_RAMP) 0.5 s runs too (measured:
+#: 1.6e-8 m before the corner), but a swapped hull without those inputs holds the rudder again (docs/master.md)
 STEP_CONTROL_LIMITED = {**STEP_CONTROL, "max_step": 0.25}
 #: the closed loop with the steering gear and propulsion between controller and hull: the controller's commands
 #: T_u, T_r (and their sensitivities) go to the actuators' T_u_cmd, T_r_cmd (dT_..._cmd), and the actuators' actual
