@@ -2,8 +2,9 @@
 
 Commands in (``T_u_cmd``, ``T_r_cmd``), the thrust and rudder angle the hull receives out. Each channel is static
 (output = sat(command), direct feedthrough) or dynamic (a rate limit or a lag: the output is the channel's state,
-advanced exactly over each step with the command held; while the gear runs at its rate limit, ``T_r_rate`` and
-``T_r_ramp_time`` say how the angle moves over the next step, for the plant). The commands' velocity sensitivities
+advanced exactly over each step with the command held, or a pure rate-limited rudder after its command extrapolated
+at the slope of its last two samples, ``command_extrapolation``; ``T_r_rate``, ``T_r_ramp_time``, ``T_r_rate_2``,
+``T_r_ramp_time_2`` say how the angle moves over the next step, for the plant). The commands' velocity sensitivities
 (the controller's ``dT_u_du_r`` ... ``dT_r_dr``, for the plant's expansion of the held commands) pass through a
 static channel whose command is inside its limits and are 0 otherwise. With every limit off (the start values) the
 FMU is the identity, bit for bit.
