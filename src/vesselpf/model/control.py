@@ -16,7 +16,7 @@ from .hull import PivotModel, Vessel, cg_to_point
 from .integrate import integrate
 from .observer import CurrentEstimate
 from .paths import Path, PathPoint
-from .plant import generalized_force, held_rhs, stable_substep
+from .plant import generalized_force, held_rhs, kinematics, stable_substep
 from .sampled_motion import MotionTrend
 from .yaw_terms import yaw_terms
 
@@ -236,14 +236,7 @@ class Controller:
         def rate(s):
             tau, th, x, y, psi = s
             u, v, r = u0 + du * tau, v0 + dv * tau, r0 + dr * tau
-            c, sn = math.cos(psi), math.sin(psi)
-            return (
-                1.0,
-                self.theta_rate(th, (x, y, psi, u, v, r), Vx_hat, Vy_hat),
-                u * c - v * sn + Vx,
-                u * sn + v * c + Vy,
-                r,
-            )
+            return (1.0, self.theta_rate(th, (x, y, psi, u, v, r), Vx_hat, Vy_hat), *kinematics(u, v, psi, Vx, Vy), r)
 
         return integrate(rate, (0.0, theta, *meas_cg[:3]), dt, max_substep)[1]
 

@@ -18,6 +18,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from .plant import kinematics
+
 #: largest heading change [rad] over one panel of :func:`relative_displacement`
 _TURN_PER_PANEL = 0.2
 #: 3-point Gauss-Legendre rule on [0, 1]: nodes and weights (exact for polynomials of degree 5)
@@ -45,10 +47,9 @@ def relative_displacement(psi, u, v, r, du, dv, dr, dt: float) -> tuple[float, f
     for i in range(n):
         for node, weight in _GAUSS:
             tau = (i + node) * h
-            heading = psi + (r + 0.5 * dr * tau) * tau
-            uu, vv, c, sn = u + du * tau, v + dv * tau, math.cos(heading), math.sin(heading)
-            dx += weight * (uu * c - vv * sn)
-            dy += weight * (uu * sn + vv * c)
+            ex, ey = kinematics(u + du * tau, v + dv * tau, psi + (r + 0.5 * dr * tau) * tau, 0.0, 0.0)
+            dx += weight * ex
+            dy += weight * ey
     return dx * h, dy * h, psi + (r + 0.5 * dr * dt) * dt
 
 
