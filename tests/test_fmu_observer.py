@@ -31,7 +31,7 @@ def test_standalone_defaults(built_fmus):
 
 @pytest.mark.parametrize("predict", [0, 1])
 def test_reproduces_the_core(built_fmus, open_fmu, predict):
-    """doStep is RK4 with the inputs held (predict_pose = 0) or observer.predicted_step (1, the default)."""
+    """doStep is RK4 with the inputs held (predict_pose = 0) or observer.predicted_step (1)."""
     gains = ObserverGains(kx1=0.8, ky1=1.2, kx2=0.2, ky2=0.05)
     fmu = open_fmu(built_fmus["observer"])
     meas = dict(x=12.0, y=190.0, psi=1.2, u_r=4.0, v_r=-0.3)
@@ -135,3 +135,16 @@ def test_transfer_delay_carries_stale_inputs_forward(built_fmus, open_fmu):
     fmu.set(x=12.0)
     now = estimate(gains, state, *meas.values())
     assert fmu.get("dVx_hat", "ddVy_known") == [now.dVx_hat, now.ddVy_known]
+
+
+@pytest.mark.parametrize(
+    "key,name,bad",
+    [("observer", "predict_pose", 3), ("controller", "predict_pose", -1), ("actuators", "command_extrapolation", 2)],
+)
+def test_a_mode_outside_its_choices_is_named(built_fmus, open_fmu, key, name, bad):
+    """predict_pose (0, 1, 2) and command_extrapolation (0, 1): another value refuses to step, naming it."""
+    fmu = open_fmu(built_fmus[key])
+    fmu.initialize(**{name: bad})
+    assert fmu.step(0.1) == 2
+    errors = fmu.errors()
+    assert len(errors) == 1 and f"{name} = {bad}" in errors[0] and "must be 0" in errors[0], errors

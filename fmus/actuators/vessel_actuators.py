@@ -117,9 +117,7 @@ class VesselActuators(VesselFmu):
         return Actuators(limits, self.value("rudder0"), self.value("thrust0"))
 
     def configure(self):
-        mode = self.value("command_extrapolation")
-        if mode not in (0, 1):
-            raise ValueError(f"parameter command_extrapolation = {mode!r} must be 0 or 1")
+        self.option("command_extrapolation", (0, 1))
         self.act = self._law()
         self._state = (self.act.rudder, self.act.thrust)
         self._commands = SampleMemory()
@@ -127,7 +125,6 @@ class VesselActuators(VesselFmu):
 
     def restored(self):
         self._out = self._sens = None
-        self._commands = SampleMemory(*self._commands)  # a serialized state brings it back as a plain sequence
         if self._config_error is None:
             self.act = self._law()
 

@@ -195,9 +195,7 @@ class GuidanceController(VesselFmu):
         h = self.value("max_substep")
         if not h > 0:
             raise ValueError(f"parameter max_substep = {h!r} must be positive")
-        mode = self.value("predict_pose")
-        if mode not in (0, 1, 2):
-            raise ValueError(f"parameter predict_pose = {mode!r} must be 0, 1 or 2")
+        self.option("predict_pose", (0, 1, 2))
         self.transfer_delay()
         self._theta = float(self.value("theta0"))
         self._memory = SampleMemory()
@@ -205,7 +203,6 @@ class GuidanceController(VesselFmu):
 
     def restored(self):
         self._out = self._sens = None
-        self._memory = SampleMemory(*self._memory)  # a serialized state brings it back as a plain sequence
         if self._config_error is None and self._build_key() != self._built_for:  # rebuild only if parameters differ
             self.controller, self._built_for = self._build(), self._build_key()
 

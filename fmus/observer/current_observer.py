@@ -129,16 +129,13 @@ class CurrentObserver(VesselFmu):
         bad = first_non_finite(zip(("x", "y"), self.values(("x", "y"))))
         if bad:
             raise ValueError(f"input {bad} is not finite: the estimate starts at the measured position")
-        mode = self.value("predict_pose")
-        if mode not in (0, 1, 2):
-            raise ValueError(f"parameter predict_pose = {mode!r} must be 0, 1 or 2")
+        self.option("predict_pose", (0, 1, 2))
         self._state = initial_state(*self.values(("x", "y")))
         self._memory = SampleMemory()
         self._rates = None
 
     def restored(self):
         self._rates = None
-        self._memory = SampleMemory(*self._memory)  # a serialized state brings it back as a plain sequence
         if self._config_error is None:
             self.gains = ObserverGains(**{n: self.value(n) for n in GAINS}).validate()
 

@@ -304,6 +304,14 @@ class VesselFmu(Fmi2Slave):
             "(docs/interoperability.md)",
         )
 
+    def option(self, name: str, allowed: tuple[int, ...]) -> int:
+        """An Integer parameter that selects a mode, checked (at configure): one of ``allowed``."""
+        value = self.value(name)
+        if value not in allowed:
+            choices = ", ".join(str(a) for a in allowed[:-1]) + f" or {allowed[-1]}"
+            raise ValueError(f"parameter {name} = {value!r} must be {choices}")
+        return value
+
     def transfer_delay(self) -> float:
         """The ``transfer_delay`` parameter, checked (at configure): finite and non-negative."""
         delay = self.value("transfer_delay")
@@ -488,6 +496,9 @@ class VesselFmu(Fmi2Slave):
         for attr, value in state["internal"].items():
             if isinstance(value, list):  # JSON (serialized state) turns tuples into lists
                 value = tuple(value)
+                current = getattr(self, attr, None)
+                if isinstance(current, tuple) and hasattr(current, "_fields"):  # ... and a NamedTuple into a list
+                    value = type(current)(*value)
             elif isinstance(value, dict):
                 value = dict(value)
             setattr(self, attr, value)
