@@ -60,6 +60,21 @@ def test_step_control_settings_are_checked(settings, word):
         StepControl(**settings).check()
 
 
+def test_excluded_inputs_are_left_out_of_the_estimate():
+    control = StepControl(tolerance=1e-2, relative_tolerance=0.0, excluded=("b.u",))
+    e = HoldError(control, ["a.u", "b.u", "c.u"], [1.0, 1.0, 1.0])
+    # b jumps by 1e4 (100 x any other change): the estimate is c's, with c's index
+    assert e([0.0, 0.0, 0.0], [0.001, 1e4, 0.005]) == (pytest.approx(0.5), 2)
+    with pytest.raises(ValueError, match="excluded"):
+        StepControl(excluded="plant.T_r_rate").check()  # a string, not a list of names
+
+
+def test_an_excluded_name_that_is_no_connected_input_fails_before_the_run(tmp_path, fmus):
+    control = StepControl(tolerance=1e-3, excluded=("int.u", "k.nothing"))
+    with pytest.raises(ValueError, match=r"excluded: \['k.nothing'\] name no connected input"):
+        Simulation(decay(tmp_path / "x", fmus)).run(control, 4.0, 0.5)
+
+
 def test_output_times_are_computed_and_end_at_stop():
     assert output_times(0.0, 1.0, 0.25) == [0.25, 0.5, 0.75, 1.0]
     assert output_times(0.0, 1.1, 0.5) == [0.5, 1.0, 1.1]
@@ -181,3 +196,19 @@ def test_case_rollback_reproduces_the_shorter_first_step():
     assert again.step_log.sizes == log.sizes
     for name, col in first.columns.items():
         assert col.tolist() == again.columns[name].tolist(), name
+
+
+def test_the_rudder_pieces_and_sensitivities_reject_no_step():
+    """Reproduction: in sine-limited's first 60 s the rudder pieces' durations (up to actuators.HORIZON = 1e4 s)
+    and the sensitivities (0 while a command saturates) jumped, and each jump was rejected and bisected down to
+    min_step: 128 rejected steps in its first 100 s. Excluded from the estimate (the case's ``excluded``), they
+    reject none; what they move, T_r and T_u, is still estimated."""
+    from vesselpf.model.plant import COMMAND_MOTION
+    from vesselpf.runner import built_case, stepping_of
+
+    sim = Simulation(built_case("sine-limited"))
+    control = stepping_of(sim.spec)
+    assert {n.partition(".")[2].removesuffix("_cmd") for n in control.excluded} == set(COMMAND_MOTION)
+    assert "plant.T_r" not in control.excluded and "actuators.T_r_cmd" not in control.excluded
+    log = sim.run(control, 60.0, 0.5).step_log
+    assert log.rejected <= 3, log.retries

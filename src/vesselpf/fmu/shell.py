@@ -93,9 +93,10 @@ NOMINALS: dict[str, float] = {
     "T_r": _T_R,
     # the rudder's motion over a step (plant.RUDDER_RAMP): what the plant does with it within the step shows in the
     # hold error of T_r itself, and a jump between two steps (the gear reaching its target or reversing, +-R to -+R)
-    # is no hold error of theirs. Their nominals are therefore far above any value (1e4 rad/s, 1e6 s): a step control
-    # that scales its tolerance by them never rejects a step for them (a jump of 2 R made every reversal of the
-    # limited cases' gear a rejected step, down to the smallest step)
+    # is no hold error of theirs. Their nominals are therefore far above a rate's value (1e4 rad/s) and a step's
+    # length (1e6 s), for hosts that scale tolerances by nominals. Not far enough for a duration, which reaches
+    # actuators.HORIZON (1e4 s): our systems leave these inputs and the sensitivities out of their step control
+    # (StepControl.excluded, docs/master.md)
     "T_r_rate": 1e4,
     "T_r_ramp_time": 1e6,
     "T_r_rate_2": 1e4,

@@ -118,11 +118,15 @@ def zoh_step_ceiling(case: CaseStudy) -> float:
     return 1.6 / (case.gains.k1 + case.gains.k1_boost)
 
 
-def _swapped_experiment(experiment, case: CaseStudy):
-    """The case's experiment with steps no longer than the plain hold's ceiling (nor than the case's own)."""
+def _swapped_experiment(experiment, case: CaseStudy, wires=None):
+    """The case's experiment with steps no longer than the plain hold's ceiling (nor than the case's own), and
+    only those of its excluded inputs that ``wires`` (the swapped connections) still connect."""
     ceiling = zoh_step_ceiling(case)
-    own = dict(experiment.step_control).get("max_step")
-    return experiment.with_step_control(max_step=ceiling if own is None else min(own, ceiling))
+    settings = dict(experiment.step_control)
+    own = settings.get("max_step")
+    connected = {f"{w.end}.{w.end_connector}" for w in wires or ()}
+    excluded = tuple(n for n in settings.get("excluded", ()) if n in connected)
+    return experiment.with_step_control(max_step=ceiling if own is None else min(own, ceiling), excluded=excluded)
 
 
 def _swapped_wires(plan: SwapPlan, topology) -> list[Wire]:
@@ -204,13 +208,14 @@ def system_files(plan: SwapPlan, case: CaseStudy, our_mds: dict[str, object]) ->
         f"vesselpf case study '{case.name}' with the hull {plan.fmu_name} (ref_offset = {m.ref_offset} m, "
         f"reference = {m.reference}, inputs = {m.input_kind}{', with the adapter' if plan.uses_adapter else ''})"
     )
+    wires = _swapped_wires(plan, system.topology)
     ssd = ssd_xml(
         f"{case.name}_{plan.model_identifier}",
         description,
         components,
-        _swapped_wires(plan, system.topology),
+        wires,
         units,
-        _swapped_experiment(system.experiment, case),
+        _swapped_experiment(system.experiment, case, wires),
         tool="swap-hull",
     )
     for fname, data in files.items():

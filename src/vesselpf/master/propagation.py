@@ -54,12 +54,18 @@ class _Step:
 
 def check_extrapolate(extrapolate, links: Sequence[Link]) -> None:
     """ValueError unless every entry names a component with a connected input, or a connected input."""
-    if isinstance(extrapolate, str):
-        raise ValueError(f"extrapolate = {extrapolate!r}: give a list of names, e.g. [{extrapolate!r}]")
-    known = {ln.dst for ln in links} | {f"{ln.dst}.{ln.dst_var}" for ln in links}
-    bad = sorted(set(extrapolate or ()) - known)
+    check_input_names("extrapolate", extrapolate, links, components=True)
+
+
+def check_input_names(option: str, names, links: Sequence[Link], components: bool = False) -> None:
+    """ValueError unless every entry of ``names`` is a connected input '<component>.<input>' (or, with
+    ``components``, a component with one); ``option`` names the setting in the message."""
+    if isinstance(names, str):
+        raise ValueError(f"{option} = {names!r}: give a list of names, e.g. [{names!r}]")
+    known = {f"{ln.dst}.{ln.dst_var}" for ln in links} | ({ln.dst for ln in links} if components else set())
+    bad = sorted(set(names or ()) - known)
     if bad:
-        raise ValueError(f"extrapolate: {bad} name no connected input (connected: {sorted(known)})")
+        raise ValueError(f"{option}: {bad} name no connected input (connected: {sorted(known)})")
 
 
 class Propagation:

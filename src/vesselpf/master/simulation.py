@@ -21,7 +21,7 @@ from .adaptive import AdaptiveStepper
 from .component import ComponentInstance, FMICallFailed, write_fmu
 from .errors import SimulationError, SystemStructureError, WallClockExceeded
 from .graph import Batch, resolve_links, schedule
-from .propagation import CallSite, Propagation, check_extrapolate
+from .propagation import CallSite, Propagation, check_extrapolate, check_input_names
 from .recording import Recorder, RecordingError, Result
 from .signals import RunSignals
 from .ssd import check_parameter_values, read_system
@@ -210,6 +210,8 @@ class Simulation:
         check_extrapolate(extrapolate, self.links)
         if exp.control is not None and extrapolate:
             raise ValueError("extrapolate works with a fixed macro step only")
+        if exp.control is not None:
+            check_input_names("step control: excluded", exp.control.excluded, self.links)
         comps = [self.components[c] for c in self.order]
         try:
             rec = Recorder(*self._columns(comps), csv_path)

@@ -16,6 +16,7 @@ from pathlib import Path
 from lxml import etree
 
 from ..ssp.standard import (
+    EXCLUDED_INPUTS_ATTRIBUTE,
     EXPERIMENT_ANNOTATION,
     FEEDTHROUGH_ANNOTATION,
     NS,
@@ -377,6 +378,8 @@ def _read_experiment(root, spec: SystemSpec, label: str) -> None:
                     for attr, field in STEP_CONTROL_ATTRIBUTES.items()
                     if exp.get(attr) is not None
                 }
+                if exp.get(EXCLUDED_INPUTS_ATTRIBUTE) is not None:
+                    settings["excluded"] = tuple(exp.get(EXCLUDED_INPUTS_ATTRIBUTE).split())
                 try:
                     spec.step_control = StepControl(**settings).check()
                 except ValueError as exc:

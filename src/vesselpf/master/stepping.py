@@ -35,6 +35,11 @@ class StepControl:
     safety: float = 0.9
     growth: float = 2.0  #: largest increase of the step from one step to the next
     shrink: float = 0.2  #: largest decrease
+    #: connected inputs ('<component>.<input>') left out of the error estimate: those that tell an FMU how a held
+    #: value moves within the step (the plant's command sensitivities and rudder pieces, ``plant.COMMAND_MOTION``).
+    #: Their effect shows in the hold error of the value they move; a jump of theirs (a saturation or the gear's
+    #: reversal) is no hold error, and rejecting it bisected the step down to ``min_step`` (docs/master.md)
+    excluded: tuple[str, ...] = ()
 
     @property
     def rtol(self) -> float:
@@ -52,6 +57,8 @@ class StepControl:
             raise ValueError(f"step control: min_step = {self.min_step!r} exceeds max_step = {self.max_step!r}")
         if not (self.safety <= 1 and self.shrink < 1 < self.growth):
             raise ValueError("step control: need safety <= 1, shrink < 1 < growth")
+        if isinstance(self.excluded, str) or not all(isinstance(n, str) and "." in n for n in self.excluded):
+            raise ValueError(f"step control: excluded = {self.excluded!r} must be '<component>.<input>' names")
         return self
 
 
@@ -95,13 +102,16 @@ class HoldError:
 
     def __init__(self, control: StepControl, names: Sequence[str], scales: Sequence[float]):
         self.names = list(names)
-        self.atol = [control.tolerance * s for s in scales]
+        skip = set(control.excluded)
+        #: (index, absolute tolerance) of every input the estimate takes
+        self.checked = [(i, control.tolerance * s) for i, (n, s) in enumerate(zip(names, scales)) if n not in skip]
         self.rtol = control.rtol
 
     def __call__(self, before: Sequence[float], after: Sequence[float]) -> tuple[float, int]:
         """(e, index of the input that sets it)."""
         worst, at, rtol = 0.0, 0, self.rtol
-        for i, (a, b, atol) in enumerate(zip(before, after, self.atol)):
+        for i, atol in self.checked:
+            a, b = before[i], after[i]
             e = abs(b - a) / (atol + rtol * max(abs(a), abs(b)))
             if e > worst:
                 worst, at = e, i

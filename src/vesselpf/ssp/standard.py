@@ -25,6 +25,9 @@ STEP_CONTROL_ATTRIBUTES = {
     "minStepSize": "min_step",
     "initialStepSize": "initial_step",
 }
+#: attribute of ``vpf:Experiment``: the connected inputs ('<component>.<input>', space-separated) the error estimate
+#: leaves out -> ``StepControl.excluded``
+EXCLUDED_INPUTS_ATTRIBUTE = "excludedInputs"
 #: component annotation: the component's outputs do not depend directly on its inputs, whatever its model
 #: description says (``docs/own-hull.md``: a third-party hull whose model description gives no dependencies)
 FEEDTHROUGH_ANNOTATION = "org.vesselpf.feedthrough"

@@ -65,9 +65,25 @@ STEP_CONTROL = {"tolerance": 2e-3, "relative_tolerance": 2e-2, "max_step": 0.5}
 #: ... of the limited cases: the same tolerances, steps of at most 0.25 s. Through a rate-limited steering gear the
 #: rudder does not follow the yaw rate within a step (its sensitivity is 0), so the boosted yaw loop is sampled at
 #: the macro step: with the rudder held over the plant's step, 0.5 s steps settled into a 0.47 m limit cycle before
-#: the zig-zag's corner. With the rudder's motion within the step (plant.RUDDER_RAMP) 0.5 s runs too (measured:
-#: 1.6e-8 m before the corner), but a swapped hull without those inputs holds the rudder again (docs/master.md)
+#: the zig-zag's corner. With the rudder's motion within the step (plant.RUDDER_RAMP) 0.5 s steps run, but less
+#: accurately: 0.134 m from the monolithic solution before the zig-zag's corner against 0.051 m, and 0.064 m against
+#: 0.026 m on the sine (docs/master.md); a swapped hull, which holds the rudder, gets this ceiling too
 STEP_CONTROL_LIMITED = {**STEP_CONTROL, "max_step": 0.25}
+
+
+def motion_inputs(topology: Topology) -> tuple[str, ...]:
+    """The connected inputs that carry how a held command moves within a step (``plant.COMMAND_MOTION``, and the
+    actuators' copies of the controller's sensitivities): ``StepControl.excluded`` of the case (docs/master.md)."""
+    return tuple(f"{w.end}.{w.end_connector}" for w in topology.wires if w.start_connector in COMMAND_MOTION)
+
+
+def _experiment(stop: float, topology: Topology, step_control: dict) -> Experiment:
+    """A case's DefaultExperiment: fixed stepSize 0.02 s, rows every 0.5 s, error-controlled steps by default."""
+    return Experiment(stop=stop, step=0.02, output_interval=0.5).with_step_control(
+        **step_control, excluded=motion_inputs(topology)
+    )
+
+
 #: the closed loop with the steering gear and propulsion between controller and hull: the controller's commands
 #: T_u, T_r (and their sensitivities) go to the actuators' T_u_cmd, T_r_cmd (dT_..._cmd), and the actuators' actual
 #: T_u, T_r (and the sensitivities they pass on) to the plant
@@ -84,26 +100,26 @@ CASES: dict[str, CaseSystem] = {
         CaseSystem(
             "sine",
             LOOP,
-            Experiment(stop=1200.0, step=0.02, output_interval=0.5).with_step_control(**STEP_CONTROL),
+            _experiment(1200.0, LOOP, STEP_CONTROL),
             "the paper's sine path in a constant current (section COG-sec:case)",
         ),
         CaseSystem(
             "zigzag",
             LOOP,
-            Experiment(stop=800.0, step=0.02, output_interval=0.5).with_step_control(**STEP_CONTROL),
+            _experiment(800.0, LOOP, STEP_CONTROL),
             "the paper's zig-zag path; the current switches at the corner (section COG-sec:case)",
         ),
         CaseSystem(
             "sine-limited",
             ACTUATED_LOOP,
-            Experiment(stop=1200.0, step=0.02, output_interval=0.5).with_step_control(**STEP_CONTROL_LIMITED),
+            _experiment(1200.0, ACTUATED_LOOP, STEP_CONTROL_LIMITED),
             "the paper's sine case with the supply vessel's rudder and thrust limits and gains for them "
             "(docs/actuators.md, docs/saturation-design.md)",
         ),
         CaseSystem(
             "zigzag-limited",
             ACTUATED_LOOP,
-            Experiment(stop=800.0, step=0.02, output_interval=0.5).with_step_control(**STEP_CONTROL_LIMITED),
+            _experiment(800.0, ACTUATED_LOOP, STEP_CONTROL_LIMITED),
             "the paper's zig-zag case with the supply vessel's rudder and thrust limits and gains for them "
             "(docs/actuators.md, docs/saturation-design.md)",
         ),

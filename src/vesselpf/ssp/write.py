@@ -19,6 +19,7 @@ from lxml import etree
 
 from .. import __version__
 from .standard import (
+    EXCLUDED_INPUTS_ATTRIBUTE,
     EXPERIMENT_ANNOTATION,
     FEEDTHROUGH_ANNOTATION,
     FEEDTHROUGH_NS,
@@ -80,9 +81,9 @@ class Experiment:
     step: float
     output_interval: float
     start: float = 0.0
-    step_control: tuple[tuple[str, float], ...] = ()
+    step_control: tuple[tuple[str, object], ...] = ()
 
-    def with_step_control(self, **settings: float) -> Experiment:
+    def with_step_control(self, **settings) -> Experiment:
         """This experiment with the step-control settings updated (``StepControl`` field names)."""
         merged = dict(self.step_control)
         merged.update(settings)
@@ -208,7 +209,10 @@ def _experiment(root, exp: Experiment) -> None:
     )
     fields = {f: a for a, f in STEP_CONTROL_ATTRIBUTES.items()}
     for name, value in exp.step_control:
-        el.set(fields[name], real_text(value))
+        if name == "excluded":
+            el.set(EXCLUDED_INPUTS_ATTRIBUTE, " ".join(value))
+        else:
+            el.set(fields[name], real_text(value))
 
 
 def ssd_xml(
