@@ -160,5 +160,5 @@ def test_printed_formulas_differ_by_exactly_three_typos(seed):
 
 @pytest.mark.slow
 def test_generated_module_is_up_to_date():
-    """yaw_terms.py is exactly what the derivation produces from guidance.py today (about 30 s)."""
+    """yaw_terms.py is exactly what the derivation produces from guidance.py today (about a second)."""
     assert yaw_reference.generate() == yaw_reference.target().read_text()

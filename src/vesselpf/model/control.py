@@ -172,11 +172,20 @@ class Controller:
         self.path = path
         self.eps = hull_cg.pivot_offset()
         self.model = PivotModel(hull_cg.moved(self.eps))
+        self._last_point = (None, None)  # (theta, path point): evaluate and theta's first RK4 stage share theta
+
+    def point(self, theta: float) -> PathPoint:
+        """The path's point at ``theta``; the last one is kept (a macro step asks for theta_k twice)."""
+        last_theta, p = self._last_point
+        if theta != last_theta:
+            p = self.path.point(theta)
+            self._last_point = (theta, p)
+        return p
 
     def theta_rate(self, theta: float, meas_cg, Vx_hat: float, Vy_hat: float) -> float:
         """theta' of ``COG-eq:teta`` (the controller's own state) at the measured CG motion."""
         x, y, psi, u, v, r = cg_to_point(meas_cg, self.eps)
-        p = self.path.point(theta)
+        p = self.point(theta)
         x_bp, _ = path_errors(x, y, p.x, p.y, p.gamma)
         VT, _ = current_in_path_frame(Vx_hat, Vy_hat, p.gamma)
         return theta_rate(u, v, psi, p.gamma, x_bp, VT, self.gains.k_delta)
@@ -275,7 +284,7 @@ class Controller:
         """
         G, m = self.gains, self.model
         x, y, psi, u, v, r = cg_to_point(meas_cg, self.eps)  # pivot point
-        p = self.path.point(theta)
+        p = self.point(theta)
         # surge: COG-eq:tauu, feedback-linearising so that u~' = -k_u u~ (COG-eq:utild); the print has
         # d11/m11 u_rd where d11/m11 u_r cancels the damping (docs/derivation.md); u_rd constant
         tau_u = -m.F_ur(v, r) + m.hull.d11 / m.hull.m11 * u - G.k_u * (u - G.u_rd)
