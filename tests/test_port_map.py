@@ -152,8 +152,9 @@ def test_start_quantities_over_ground(ship, mds):
 
 def test_a_swapped_system_steps_no_longer_than_the_plain_hold_nor_its_case():
     """A hull without our sensitivity inputs holds the commands plainly: steps of at most 1.6 / (k1 + k1_boost),
-    and never longer than the case's own longest step (0.25 s for the limited cases, docs/master.md); the excluded
-    inputs are only those still connected."""
+    behind the limited cases' rate-limited gear at most HELD_RUDDER_MAX_STEP (0.25 s: it holds the rudder angle too),
+    and never longer than the case's own longest step (docs/master.md); the excluded inputs and the system's
+    nominals are only those still connected."""
     from vesselpf.cases import CASES
     from vesselpf.hulls.swap import _swapped_experiment
     from vesselpf.ssp.systems import CASES as SYSTEMS
@@ -162,7 +163,9 @@ def test_a_swapped_system_steps_no_longer_than_the_plain_hold_nor_its_case():
     assert sine["max_step"] == pytest.approx(1.6 / 40.0) and sine["tolerance"] == 2e-3
     limited = dict(_swapped_experiment(SYSTEMS["sine-limited"].experiment, CASES["sine-limited"]).step_control)
     assert limited["max_step"] == 0.25 < 1.6 / (CASES["sine-limited"].gains.k1 + CASES["sine-limited"].gains.k1_boost)
-    assert sine["excluded"] == () and limited["excluded"] == ()  # no wires given: none of them is connected
+    assert dict(SYSTEMS["sine-limited"].experiment.step_control)["max_step"] == 0.5  # our plant moves the rudder
+    assert sine["excluded"] == () and limited["excluded"] == () == limited["nominals"]  # no wires: none connected
     wires = SYSTEMS["sine-limited"].topology.wires
     kept = dict(_swapped_experiment(SYSTEMS["sine-limited"].experiment, CASES["sine-limited"], wires).step_control)
-    assert kept["excluded"] == dict(SYSTEMS["sine-limited"].experiment.step_control)["excluded"]
+    own = dict(SYSTEMS["sine-limited"].experiment.step_control)
+    assert kept["excluded"] == own["excluded"] and kept["nominals"] == own["nominals"]

@@ -191,12 +191,12 @@ def test_lyapunov_function_decreases_on_the_nominal_error_dynamics():
 
 
 def test_the_sampling_item_uses_the_case_s_longest_macro_step():
-    """The limited cases run on error-controlled steps of at most 0.25 s: that, not the fixed stepSize of 0.02 s, is
+    """The limited cases run on error-controlled steps of at most 0.5 s: that, not the fixed stepSize of 0.02 s, is
     the sampling the check tests."""
     from vesselpf.analysis.conditions import evaluate_conditions
     from vesselpf.cases import CASES
 
     case = CASES["sine-limited"]
-    assert (case.step, case.longest_step) == (0.02, 0.25)
+    assert (case.step, case.longest_step) == (0.02, 0.5)
     got = evaluate_conditions(case).actuators["sampling"]
-    assert got == pytest.approx((case.gains.k1 + case.gains.k1_boost) * 0.25)
+    assert got == pytest.approx((case.gains.k1 + case.gains.k1_boost) * 0.5)

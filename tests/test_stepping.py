@@ -69,6 +69,16 @@ def test_excluded_inputs_are_left_out_of_the_estimate():
         StepControl(excluded="plant.T_r_rate").check()  # a string, not a list of names
 
 
+def test_a_system_nominal_replaces_the_fmi_nominals_of_its_input():
+    control = StepControl(tolerance=1e-2, relative_tolerance=0.0, nominals=(("b.u", 0.01),))
+    e = HoldError(control, ["a.u", "b.u"], [1.0, 2000.0])
+    # b's change 1e-3 against 1e-2 * 0.01 (its own nominal), not against 1e-2 * 2000
+    assert e([0.0, 0.0], [0.001, 0.001]) == (pytest.approx(10.0), 1)
+    for bad in ((("b.u", 0.0),), (("b.u", math.inf),), (("bu", 1.0),), ("b.u=1",)):
+        with pytest.raises(ValueError, match="nominals"):
+            StepControl(nominals=bad).check()
+
+
 def test_an_excluded_name_that_is_no_connected_input_fails_before_the_run(tmp_path, fmus):
     control = StepControl(tolerance=1e-3, excluded=("int.u", "k.nothing"))
     with pytest.raises(ValueError, match=r"excluded: \['k.nothing'\] name no connected input"):
@@ -212,3 +222,28 @@ def test_the_rudder_pieces_and_sensitivities_reject_no_step():
     assert "plant.T_r" not in control.excluded and "actuators.T_r_cmd" not in control.excluded
     log = sim.run(control, 60.0, 0.5).step_log
     assert log.rejected <= 3, log.retries
+
+
+@pytest.mark.slow
+def test_the_limited_rudder_channel_is_error_controlled_as_an_angle():
+    """Reproduction: with the FMI nominal of the paper's unlimited rudder command (2000 rad) the rudder angle behind
+    the rate-limited gear never counted in the estimate, and the zig-zag's default steps drifted from the monolithic
+    solution where the boost layer takes over (50-150 s): 0.051 m with 0.25 s steps, 0.134 m with 0.5 s. With the
+    case's own nominal of 1 rad for the plant's T_r and the actuators' T_r_cmd, 0.5 s steps stay within 0.03 m."""
+    from vesselpf.analysis.reference import solve_reference
+    from vesselpf.cases import CASES
+    from vesselpf.runner import built_case, stepping_of
+
+    case = CASES["zigzag-limited"]
+    sim = Simulation(built_case("zigzag-limited"))
+    control = stepping_of(sim.spec)
+    assert dict(control.nominals) == {"plant.T_r": 1.0, "actuators.T_r_cmd": 1.0} and control.max_step == 0.5
+    run = sim.run(control, 150.0, 0.5)
+    ref = solve_reference(case, stop=150.0, output_interval=0.5, rtol=1e-8, atol=1e-8)
+    eps = case.hull.pivot_offset()
+    x = run.columns["plant.x"] + eps * np.cos(run.columns["plant.psi"])
+    y = run.columns["plant.y"] + eps * np.sin(run.columns["plant.psi"])
+    rx, ry = (np.interp(run.time, ref.time, ref.columns[k]) for k in ("pivot.x", "pivot.y"))
+    error = float(np.hypot(x - rx, y - ry).max())
+    print(f"zigzag-limited, first 150 s: {error:.4g} m from the monolithic solution in {len(run.step_log.sizes)} steps")
+    assert error < 0.04

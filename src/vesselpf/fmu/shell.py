@@ -71,8 +71,9 @@ UNITS: dict[str, dict[str, int]] = {
 #: (the yaw rate's in a manoeuvre, 1 rad/s). The two commands: the scale at which their hold error matters, not their
 #: size. The plant closes their fast velocity feedback itself (``plant.SENSITIVITIES``), so a command error shifts the
 #: velocity the plant settles to by the error over the sensitivity: T_u's nominal is |dT_u/du_r| (6.3e5 N.s/m) x
-#: nominal(u_r), T_r's is |dT_r/dr| (~2000 s) x nominal(r), and the velocity moves by at most its own tolerance. The
-#: sensitivities: holding one makes an error of (its change) x (the velocity's change over the step), second order;
+#: nominal(u_r), T_r's is |dT_r/dr| (~2000 s) x nominal(r), and the velocity moves by at most its own tolerance
+#: (behind a rate-limited gear the rudder angle is a plain angle: the limited systems give it 1 rad, docs/master.md).
+#: The sensitivities: holding one makes an error of (its change) x (the velocity's change over the step), second order;
 #: with the velocity's change within its tolerance, a change of nominal(T) / nominal(velocity) is harmless, and their
 #: nominal is that over the default tolerance 2e-3 (x 500). Measured with them: docs/performance.md.
 _T_U, _T_R = 6.3e5 * 5.0, 2000.0 * 1.0

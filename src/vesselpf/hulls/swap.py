@@ -25,10 +25,12 @@ import sys
 from pathlib import Path
 
 from ..cases import CASES, CaseStudy
+from ..model.actuators import NO_LIMITS
 from ..model.hull import MATRIX_ENTRIES, Vessel
 from ..model.plant import COMMAND_MOTION
 from ..ssp.standard import SSD_NAME
 from ..ssp.systems import CASES as SYSTEMS
+from ..ssp.systems import HELD_RUDDER_MAX_STEP
 from ..ssp.write import (
     PARAMETER_SET,
     ComponentDoc,
@@ -119,14 +121,20 @@ def zoh_step_ceiling(case: CaseStudy) -> float:
 
 
 def _swapped_experiment(experiment, case: CaseStudy, wires=None):
-    """The case's experiment with steps no longer than the plain hold's ceiling (nor than the case's own), and
-    only those of its excluded inputs that ``wires`` (the swapped connections) still connect."""
+    """The case's experiment with steps no longer than the plain hold's ceiling (behind actuators, than
+    ``HELD_RUDDER_MAX_STEP``; nor than the case's own), and only those of its excluded inputs and nominals that
+    ``wires`` (the swapped connections) still connect."""
     ceiling = zoh_step_ceiling(case)
+    if case.actuator_limits != NO_LIMITS:  # their hull holds the rudder angle over its step, behind a rate limit
+        ceiling = min(ceiling, HELD_RUDDER_MAX_STEP)
     settings = dict(experiment.step_control)
     own = settings.get("max_step")
     connected = {f"{w.end}.{w.end_connector}" for w in wires or ()}
     excluded = tuple(n for n in settings.get("excluded", ()) if n in connected)
-    return experiment.with_step_control(max_step=ceiling if own is None else min(own, ceiling), excluded=excluded)
+    nominals = tuple((n, v) for n, v in settings.get("nominals", ()) if n in connected)
+    return experiment.with_step_control(
+        max_step=ceiling if own is None else min(own, ceiling), excluded=excluded, nominals=nominals
+    )
 
 
 def _swapped_wires(plan: SwapPlan, topology) -> list[Wire]:

@@ -212,6 +212,7 @@ class Simulation:
             raise ValueError("extrapolate works with a fixed macro step only")
         if exp.control is not None:
             check_input_names("step control: excluded", exp.control.excluded, self.links)
+            check_input_names("step control: nominals", [n for n, _ in exp.control.nominals], self.links)
         comps = [self.components[c] for c in self.order]
         try:
             rec = Recorder(*self._columns(comps), csv_path)

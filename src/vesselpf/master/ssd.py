@@ -19,6 +19,7 @@ from ..ssp.standard import (
     EXCLUDED_INPUTS_ATTRIBUTE,
     EXPERIMENT_ANNOTATION,
     FEEDTHROUGH_ANNOTATION,
+    INPUT_NOMINALS_ATTRIBUTE,
     NS,
     SCHEMAS,
     SSD_NAME,
@@ -380,10 +381,23 @@ def _read_experiment(root, spec: SystemSpec, label: str) -> None:
                 }
                 if exp.get(EXCLUDED_INPUTS_ATTRIBUTE) is not None:
                     settings["excluded"] = tuple(exp.get(EXCLUDED_INPUTS_ATTRIBUTE).split())
+                if exp.get(INPUT_NOMINALS_ATTRIBUTE) is not None:
+                    settings["nominals"] = tuple(
+                        _nominal_pair(item, f"{where} {INPUT_NOMINALS_ATTRIBUTE}")
+                        for item in exp.get(INPUT_NOMINALS_ATTRIBUTE).split()
+                    )
                 try:
                     spec.step_control = StepControl(**settings).check()
                 except ValueError as exc:
                     raise SystemStructureError(f"{where}: {exc}") from None
+
+
+def _nominal_pair(item: str, where: str) -> tuple[str, float]:
+    """``'<component>.<input>=<nominal>'`` -> (name, nominal); SystemStructureError naming the item otherwise."""
+    name, sep, text = item.partition("=")
+    if not sep:
+        raise SystemStructureError(f"{where}: {item!r} is not '<component>.<input>=<nominal>'")
+    return name, _number(text, f"{where} {name}")
 
 
 # -- parameter values against the FMUs' model descriptions (before anything is instantiated) ---------------------------

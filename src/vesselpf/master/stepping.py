@@ -5,7 +5,8 @@ the step is the change of the value the input receives, d_i = u_i(t + h) - u_i(t
 
     e = max_i |d_i| / (tol * scale_i + rtol * max(|u_i(t)|, |u_i(t + h)|)) <= 1,
 
-with ``scale_i`` the FMI ``nominal`` of the connection's output and input (the larger; 1 if undeclared). d_i is
+with ``scale_i`` the FMI ``nominal`` of the connection's output and input (the larger; 1 if undeclared), or the
+system's own nominal for that input (``StepControl.nominals``); inputs in ``StepControl.excluded`` do not count. d_i is
 first order in h, so the next step is h * safety / e, within [shrink, growth] times h and within [min_step,
 max_step]; ``max_step`` is the stability ceiling of the sampled loop (a property of the system, declared with its
 experiment). A step with e > 1, or one an FMU discards, is rejected: every FMU goes back to its state at t
@@ -40,6 +41,10 @@ class StepControl:
     #: Their effect shows in the hold error of the value they move; a jump of theirs (a saturation or the gear's
     #: reversal) is no hold error, and rejecting it bisected the step down to ``min_step`` (docs/master.md)
     excluded: tuple[str, ...] = ()
+    #: (connected input, nominal) pairs: the scale of that input's tolerance, instead of the connection's FMI nominals
+    #: (a system's own knowledge: the limited cases' rudder angle is an angle, where the plant's T_r nominal is that of
+    #: the paper's unlimited, expanded command)
+    nominals: tuple[tuple[str, float], ...] = ()
 
     @property
     def rtol(self) -> float:
@@ -59,6 +64,12 @@ class StepControl:
             raise ValueError("step control: need safety <= 1, shrink < 1 < growth")
         if isinstance(self.excluded, str) or not all(isinstance(n, str) and "." in n for n in self.excluded):
             raise ValueError(f"step control: excluded = {self.excluded!r} must be '<component>.<input>' names")
+        for pair in self.nominals:
+            name, value = pair if isinstance(pair, tuple) and len(pair) == 2 else (None, None)
+            if not (isinstance(name, str) and "." in name and type(value) in (int, float) and 0 < value < math.inf):
+                raise ValueError(
+                    f"step control: nominals entry {pair!r} must be ('<component>.<input>', a positive finite nominal)"
+                )
         return self
 
 
@@ -102,9 +113,11 @@ class HoldError:
 
     def __init__(self, control: StepControl, names: Sequence[str], scales: Sequence[float]):
         self.names = list(names)
-        skip = set(control.excluded)
+        skip, nominal = set(control.excluded), dict(control.nominals)
         #: (index, absolute tolerance) of every input the estimate takes
-        self.checked = [(i, control.tolerance * s) for i, (n, s) in enumerate(zip(names, scales)) if n not in skip]
+        self.checked = [
+            (i, control.tolerance * nominal.get(n, s)) for i, (n, s) in enumerate(zip(names, scales)) if n not in skip
+        ]
         self.rtol = control.rtol
 
     def __call__(self, before: Sequence[float], after: Sequence[float]) -> tuple[float, int]:

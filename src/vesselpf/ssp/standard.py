@@ -28,6 +28,8 @@ STEP_CONTROL_ATTRIBUTES = {
 #: attribute of ``vpf:Experiment``: the connected inputs ('<component>.<input>', space-separated) the error estimate
 #: leaves out -> ``StepControl.excluded``
 EXCLUDED_INPUTS_ATTRIBUTE = "excludedInputs"
+#: attribute of ``vpf:Experiment``: '<component>.<input>=<nominal>' pairs, space-separated -> ``StepControl.nominals``
+INPUT_NOMINALS_ATTRIBUTE = "inputNominals"
 #: component annotation: the component's outputs do not depend directly on its inputs, whatever its model
 #: description says (``docs/own-hull.md``: a third-party hull whose model description gives no dependencies)
 FEEDTHROUGH_ANNOTATION = "org.vesselpf.feedthrough"

@@ -62,13 +62,17 @@ LOOP = Topology(
 #: longest step is the output interval (the loop, with the commands' velocity feedback closed inside the plant, ran
 #: stable with fixed 2 s steps in its settled phase)
 STEP_CONTROL = {"tolerance": 2e-3, "relative_tolerance": 2e-2, "max_step": 0.5}
-#: ... of the limited cases: the same tolerances, steps of at most 0.25 s. Through a rate-limited steering gear the
-#: rudder does not follow the yaw rate within a step (its sensitivity is 0), so the boosted yaw loop is sampled at
-#: the macro step: with the rudder held over the plant's step, 0.5 s steps settled into a 0.47 m limit cycle before
-#: the zig-zag's corner. With the rudder's motion within the step (plant.RUDDER_RAMP) 0.5 s steps run, but less
-#: accurately: 0.134 m from the monolithic solution before the zig-zag's corner against 0.051 m, and 0.064 m against
-#: 0.026 m on the sine (docs/master.md); a swapped hull, which holds the rudder, gets this ceiling too
-STEP_CONTROL_LIMITED = {**STEP_CONTROL, "max_step": 0.25}
+#: ... of the limited cases: the same, with the rudder angle's hold error at the scale of an angle. The plant's T_r
+#: and the actuators' T_r_cmd declare the FMI nominal of the paper's unlimited command (2000 rad: a command the plant
+#: expands in r, whose error shifts r by itself over dT_r/dr). Behind a rate-limited gear the angle (+-35 deg) and
+#: its command are plain angles: at 2000 rad their hold error never counted, and 0.5 s steps drifted 0.134 m from the
+#: monolithic solution where the boost layer takes over (50-150 s); at 1 rad, 0.029 m before the zig-zag's corner
+#: in 1298 steps, where 0.25 s steps at 2000 rad made 0.051 m in 1801 (docs/master.md)
+STEP_CONTROL_LIMITED = {**STEP_CONTROL, "nominals": (("actuators.T_r_cmd", 1.0), ("plant.T_r", 1.0))}
+#: the longest macro step behind the limited cases' actuators when the hull holds the rudder angle over a step (a
+#: swapped hull, without the plant's rudder-motion inputs plant.RUDDER_RAMP): the boosted yaw loop is then sampled
+#: with the rudder held, and 0.5 s steps settled the zig-zag into a 0.47 m limit cycle before its corner
+HELD_RUDDER_MAX_STEP = 0.25
 
 
 def motion_inputs(topology: Topology) -> tuple[str, ...]:

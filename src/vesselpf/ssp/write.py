@@ -24,6 +24,7 @@ from .standard import (
     FEEDTHROUGH_ANNOTATION,
     FEEDTHROUGH_NS,
     FMU_MIME,
+    INPUT_NOMINALS_ATTRIBUTE,
     NS,
     PARAMETER_SET_MIME,
     SSD_NAME,
@@ -211,6 +212,8 @@ def _experiment(root, exp: Experiment) -> None:
     for name, value in exp.step_control:
         if name == "excluded":
             el.set(EXCLUDED_INPUTS_ATTRIBUTE, " ".join(value))
+        elif name == "nominals":
+            el.set(INPUT_NOMINALS_ATTRIBUTE, " ".join(f"{n}={real_text(v)}" for n, v in value))
         else:
             el.set(fields[name], real_text(value))
 
