@@ -247,3 +247,49 @@ def test_the_limited_rudder_channel_is_error_controlled_as_an_angle():
     error = float(np.hypot(x - rx, y - ry).max())
     print(f"zigzag-limited, first 150 s: {error:.4g} m from the monolithic solution in {len(run.step_log.sizes)} steps")
     assert error < 0.04
+
+
+def _case_with_experiment(tmp_path, **attributes) -> Path:
+    """The built sine case unpacked, its experiment annotation's attributes replaced (None: removed)."""
+    import zipfile
+
+    from lxml import etree
+
+    from vesselpf.runner import built_case
+    from vesselpf.ssp.standard import SSD_NAME, VPF_NS
+
+    folder = tmp_path / "sine"
+    with zipfile.ZipFile(built_case("sine")) as z:
+        z.extractall(folder)
+    tree = etree.parse(str(folder / SSD_NAME))
+    (exp,) = tree.iter(f"{{{VPF_NS}}}Experiment")
+    for name, value in attributes.items():
+        if value is None:
+            exp.attrib.pop(name, None)
+        else:
+            exp.set(name, value)
+    tree.write(str(folder / SSD_NAME), xml_declaration=True, encoding="UTF-8")
+    return folder
+
+
+@pytest.mark.parametrize(
+    "value,words",
+    [("plant.T_r", "is not '<component>.<input>=<nominal>'"), ("plant.T_r=big", "plant.T_r = 'big' is not a number")],
+)
+def test_a_malformed_input_nominal_names_the_ssd_attribute(tmp_path, value, words):
+    from vesselpf.master.errors import SystemStructureError
+
+    with pytest.raises(SystemStructureError, match="inputNominals") as err:
+        Simulation(_case_with_experiment(tmp_path, inputNominals=value))
+    assert words in str(err.value)
+
+
+@pytest.mark.parametrize("attribute", ["excludedInputs", "inputNominals"])
+def test_an_ssd_that_names_an_unconnected_input_fails_on_loading(tmp_path, attribute):
+    from vesselpf.master.errors import SystemStructureError
+
+    value = "plant.dT_u_du_r plant.no_such_input"
+    if attribute == "inputNominals":
+        value = "plant.T_r=1.0 plant.no_such_input=2.0"
+    with pytest.raises(SystemStructureError, match=rf"SystemStructure.ssd.*{attribute}: \['plant.no_such_input'\]"):
+        Simulation(_case_with_experiment(tmp_path, **{attribute: value}))

@@ -390,6 +390,13 @@ def _read_experiment(root, spec: SystemSpec, label: str) -> None:
                     spec.step_control = StepControl(**settings).check()
                 except ValueError as exc:
                     raise SystemStructureError(f"{where}: {exc}") from None
+                connected = {f"{c.end_element}.{c.end_connector}" for c in spec.connections}
+                named = {EXCLUDED_INPUTS_ATTRIBUTE: settings.get("excluded", ())}
+                named[INPUT_NOMINALS_ATTRIBUTE] = [n for n, _ in settings.get("nominals", ())]
+                for attr, names in named.items():
+                    bad = sorted(set(names) - connected)
+                    if bad:
+                        raise SystemStructureError(f"{where} {attr}: {bad} name no connected input")
 
 
 def _nominal_pair(item: str, where: str) -> tuple[str, float]:

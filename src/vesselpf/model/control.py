@@ -300,6 +300,8 @@ class Controller:
             )
         known = (est.Vx_hat, est.Vy_hat, est.dVx_hat, est.dVy_hat, est.ddVx_known, est.ddVy_known)
         t = yaw_terms(*p, x, y, psi, u, v, r, du, *known, G.u_rd, G.mu, G.k_delta, m.aX, m.bX, m.aY, m.bY)
+        if not math.isfinite(sum(t)):  # finite inputs: a product overflowed (x*x gives inf where x**2 raises)
+            raise OverflowError("the guidance terms are not finite")
         if not t.C_r > 0:
             raise ControlError("C_r", t.C_r, "Condition 1 (C_r > 0) fails: the yaw-rate reference is undefined")
         psi_tilde = wrap_angle(psi - t.psi_d)
