@@ -9,16 +9,32 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers.master_fmus import build_fmu, write_ssd, write_ssv
+from helpers.master_fmus import BODIES, build_fmu, write_ssd, write_ssv
 
 from vesselpf.master import Simulation, SimulationError, SystemStructureError, run
+
+# x' = u, and the input it integrates as a second output: x has no feedthrough, u_seen depends on u
+BODIES["probe"] = (
+    """
+        self.u = 0.0
+        self.x = 1.0
+        self.register_variable(Real("u", causality=Fmi2Causality.input))
+        self.register_variable(Real("x", causality=Fmi2Causality.output, getter=lambda: self.x))
+        self.register_variable(Real("u_seen", causality=Fmi2Causality.output, getter=lambda: self.u))
+
+    def do_step(self, t, dt):
+        self.x += dt * self.u
+        return True
+""",
+    {"x": "", "u_seen": "u"},
+)
 
 
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory):
     d = tmp_path_factory.mktemp("fmus")
     out = {}
-    for kind in ("clock", "gain", "integrator", "failing"):
+    for kind in ("clock", "gain", "integrator", "failing", "probe"):
         out[kind] = build_fmu(kind, d)
     out["integrator_nodeps"] = build_fmu("integrator", d, deps={"x": None})
     return out
@@ -249,3 +265,38 @@ def test_run_command_keeps_partial_csv_and_manifest_on_failure(tmp_path, fmus):
     rows = list(csv.reader((out / "results.csv").read_text().splitlines()))
     assert len(rows) == 2 + 4
     assert not list(out.glob("*.tmp*"))
+
+
+def test_a_recorded_output_is_fetched_after_the_inputs_it_depends_on(tmp_path, fmus):
+    """At an output time the propagation fetches a component's whole row in its last batch only where every output is
+    up to date there. The probe's x is fetched first (no feedthrough), the input its u_seen shows is set after that
+    (from the gain, fed by x): u_seen is fetched for the row after it, and shows the same step's -x."""
+    system = make_system(
+        tmp_path / "probe",
+        fmus,
+        {"p": ("probe", [("u", IN), ("x", OUT)]), "k": ("gain", [("u", IN), ("y", OUT)])},
+        [("p", "x", "k", "u", None), ("k", "y", "p", "u", None)],
+        inline_params={"k": {"k": -1.0}},
+    )
+    res = Simulation(system).run(0.1, 1.0, 0.2)
+    assert np.array_equal(res.columns["p.u_seen"], -res.columns["p.x"])
+    assert np.array_equal(res.columns["p.u_seen"], res.columns["k.y"])
+
+
+@pytest.mark.parametrize("step", [0.02, None], ids=["fixed", "error-controlled"])
+def test_the_rows_fetched_with_the_propagation_are_the_rows_fetched_after_it(step, monkeypatch):
+    """The sine case's rows, fetched with the propagation at each output time, are bit for bit those of separate
+    fmi2GetReal calls after it (the merge switched off)."""
+    from vesselpf.master import propagation
+    from vesselpf.runner import built_case, stepping_of
+
+    def run():
+        sim = Simulation(built_case("sine"))
+        return sim.run(step if step is not None else stepping_of(sim.spec), 20.0, 0.5)
+
+    merged = run()
+    monkeypatch.setattr(propagation.Propagation, "_merge_recording", lambda self, components: None)
+    separate = run()
+    assert list(merged.columns) == list(separate.columns)
+    for name, column in merged.columns.items():
+        assert column.tolist() == separate.columns[name].tolist(), name

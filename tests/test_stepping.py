@@ -53,6 +53,8 @@ def test_hold_error_is_the_largest_scaled_change():
         ({"max_step": 1e-7}, "exceeds"),
         ({"initial_step": math.nan}, "initial_step"),
         ({"growth": 0.5}, "growth"),
+        ({"predicted": "observer.x"}, "predicted"),
+        ({"excluded": ("a.u",), "predicted": ("a.u", "b.u")}, r"\['a.u'\] are both excluded and predicted"),
     ],
 )
 def test_step_control_settings_are_checked(settings, word):
@@ -67,6 +69,20 @@ def test_excluded_inputs_are_left_out_of_the_estimate():
     assert e([0.0, 0.0, 0.0], [0.001, 1e4, 0.005]) == (pytest.approx(0.5), 2)
     with pytest.raises(ValueError, match="excluded"):
         StepControl(excluded="plant.T_r_rate").check()  # a string, not a list of names
+
+
+def test_a_predicted_input_counts_with_the_residual_of_its_trend():
+    """An input its FMU extrapolates from its last two samples: its error is what that extrapolation misses, from the
+    second step on (before, the hold's change); the held inputs keep the hold's change."""
+    control = StepControl(tolerance=1e-2, relative_tolerance=0.0, predicted=("b.u",))
+    e = HoldError(control, ["a.u", "b.u"], [1.0, 1.0])
+    assert e([0.0, 0.0], [0.001, 0.5], 0.5) == (pytest.approx(50.0), 1)  # first step: b's hold change 0.5
+    e.accepted([0.0, 0.0], 0.5)
+    # b moves on at 1 per s (its trend) and a bit more: only the 0.002 beyond u + h (u - u_prev) / h_prev counts
+    err, at = e([0.001, 0.5], [0.002, 0.5 + 0.25 + 0.002], 0.25)
+    assert at == 1 and err == pytest.approx(0.2)
+    err, at = e([0.001, 0.5], [0.004, 0.75], 0.25)  # b exactly on its trend: a's hold change sets e
+    assert at == 0 and err == pytest.approx(0.3)
 
 
 def test_a_system_nominal_replaces_the_fmi_nominals_of_its_input():
@@ -284,12 +300,65 @@ def test_a_malformed_input_nominal_names_the_ssd_attribute(tmp_path, value, word
     assert words in str(err.value)
 
 
-@pytest.mark.parametrize("attribute", ["excludedInputs", "inputNominals"])
+@pytest.mark.parametrize("attribute", ["excludedInputs", "inputNominals", "predictedInputs"])
 def test_an_ssd_that_names_an_unconnected_input_fails_on_loading(tmp_path, attribute):
     from vesselpf.master.errors import SystemStructureError
 
-    value = "plant.dT_u_du_r plant.no_such_input"
-    if attribute == "inputNominals":
-        value = "plant.T_r=1.0 plant.no_such_input=2.0"
+    value = {
+        "excludedInputs": "plant.dT_u_du_r plant.no_such_input",
+        "inputNominals": "plant.T_r=1.0 plant.no_such_input=2.0",
+        "predictedInputs": "observer.x plant.no_such_input",
+    }[attribute]
     with pytest.raises(SystemStructureError, match=rf"SystemStructure.ssd.*{attribute}: \['plant.no_such_input'\]"):
         Simulation(_case_with_experiment(tmp_path, **{attribute: value}))
+
+
+@pytest.mark.slow
+def test_the_motion_the_observer_and_controller_extrapolate_limits_no_step():
+    """The observer and the controller carry the plant's pose and velocities on over a step by the trend of their last
+    two samples (``predict_pose = 2``). Counted with the hold's change, those inputs held the sine's steps below the
+    0.5 s ceiling in 52 of them after its first 50 s (of 300 s); counted with the residual of the trend (the case's
+    ``predicted``), none, and the run stays within the 0.1 m of the monolithic solution (measured 0.030 m)."""
+    import dataclasses
+
+    from vesselpf.analysis.reference import solve_reference
+    from vesselpf.cases import CASES
+    from vesselpf.model.plant import STATE
+    from vesselpf.runner import built_case, stepping_of
+
+    case = CASES["sine"]
+    ref = solve_reference(case, stop=300.0, output_interval=0.5, rtol=1e-8, atol=1e-8)
+    eps = case.hull.pivot_offset()
+    runs = {}
+    for predicted in (True, False):
+        sim = Simulation(built_case("sine"))
+        control = stepping_of(sim.spec)
+        assert set(control.predicted) == {f"{c}.{n}" for c in ("observer", "controller") for n in STATE}
+        run = sim.run(control if predicted else dataclasses.replace(control, predicted=()), 300.0, 0.5)
+        sizes, times = np.array(run.step_log.sizes), np.array(run.step_log.times)
+        x = run.columns["plant.x"] + eps * np.cos(run.columns["plant.psi"])
+        y = run.columns["plant.y"] + eps * np.sin(run.columns["plant.psi"])
+        rx, ry = (np.interp(run.time, ref.time, ref.columns[k]) for k in ("pivot.x", "pivot.y"))
+        runs[predicted] = (int(((times > 50.0) & (sizes < 0.499)).sum()), float(np.hypot(x - rx, y - ry).max()))
+    print(f"short steps after 50 s, error: predicted {runs[True]}, held {runs[False]}")
+    assert runs[True][0] == 0 and runs[False][0] > 20
+    assert runs[True][1] < 0.1
+
+
+def test_a_component_set_to_another_pose_mode_has_no_predicted_inputs():
+    """A parameter that makes the observer hold its pose (``predict_pose = 0``) or carry it at the held velocities (1)
+    takes its inputs out of ``predicted``: their error is then the hold's change again."""
+    from vesselpf.runner import built_case, predictions_in_force, stepping_of
+
+    for mode in (0, 1):
+        sim = Simulation(built_case("sine"), {"observer.predict_pose": mode})
+        try:
+            control = predictions_in_force(stepping_of(sim.spec), sim)
+        finally:
+            sim.close()
+        assert control.predicted and all(n.startswith("controller.") for n in control.predicted)
+    sim = Simulation(built_case("sine"), {"observer.predict_pose": 2})
+    try:
+        assert predictions_in_force(stepping_of(sim.spec), sim) == stepping_of(sim.spec)
+    finally:
+        sim.close()

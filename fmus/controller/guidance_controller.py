@@ -23,7 +23,7 @@ from vesselpf.model.hull import SUPPLY_VESSEL
 from vesselpf.model.observer import CurrentEstimate
 from vesselpf.model.paths import PathPoint, SinePath, make_path
 from vesselpf.model.plant import STATE
-from vesselpf.model.sampled_motion import SampleMemory, remember
+from vesselpf.model.sampled_motion import PREDICT_BY_TREND, SampleMemory, remember
 
 MEAS = STATE
 EST = CurrentEstimate._fields
@@ -173,7 +173,7 @@ class GuidanceController(VesselFmu):
         self.parameter("max_substep", 0.5, "s", "longest RK4 substep of theta inside doStep")
         self.parameter(
             "predict_pose",
-            2,
+            PREDICT_BY_TREND,
             "1",
             "while integrating theta, carry the measured pose along between samples: 2: by the motion of the last "
             "two samples (velocity rates, current seen); 1: by the kinematics at the held velocities and the "

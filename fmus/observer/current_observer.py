@@ -20,7 +20,7 @@ from vesselpf.model.observer import (
     predicted_step,
     trend_step,
 )
-from vesselpf.model.sampled_motion import SampleMemory, remember
+from vesselpf.model.sampled_motion import PREDICT_BY_TREND, SampleMemory, remember
 
 INPUTS = ("x", "y", "psi", "u_r", "v_r")
 MOTION = INPUTS + ("r",)
@@ -80,7 +80,7 @@ class CurrentObserver(VesselFmu):
             self.parameter(name, getattr(defaults, name), unit, what)
         self.parameter(
             "predict_pose",
-            2,
+            PREDICT_BY_TREND,
             "1",
             "2: carry the measured pose along between samples by the motion of the last two samples (velocity "
             "rates, current seen; closed form); 1: by the kinematics at the held velocities, yaw rate and current "

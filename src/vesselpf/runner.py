@@ -24,6 +24,7 @@ from .master import SimulationError, SystemStructureError
 from .master.recording import Result
 from .master.simulation import Experiment, Simulation
 from .master.stepping import StepControl
+from .model.sampled_motion import PREDICT_BY_TREND
 from .resources import data_dir
 from .results_folder import write_json_atomic  # noqa: F401 - the sweep's manifest writes with it
 
@@ -212,7 +213,7 @@ def simulate(
     path, _, _ = _resolve(case if case is not None else system)
     sim = Simulation(path, parameters)
     try:
-        control = stepping_of(sim.spec, step, tolerance, rtol, max_step)
+        control = predictions_in_force(stepping_of(sim.spec, step, tolerance, rtol, max_step), sim)
         exp = checked_experiment(
             sim.spec.start_time, experiment_defaults(case, sim.spec), step, stop, output_interval, timeout, control
         )
@@ -242,6 +243,21 @@ def stepping_of(spec, step=None, tolerance=None, rtol=None, max_step=None):
     settings = {"tolerance": tolerance, "relative_tolerance": rtol, "max_step": max_step}
     settings = {k: float(v) for k, v in settings.items() if v is not None}
     return dataclasses.replace(control or StepControl(), **settings).check()
+
+
+def predictions_in_force(control, sim):
+    """``control`` without the predicted inputs of a component whose ``predict_pose`` an SSV or override set to another
+    mode than the trend (``PREDICT_BY_TREND``): it holds or carries them on otherwise, and the hold's change is their
+    error (``StepControl.predicted``, docs/master.md)."""
+    if not isinstance(control, StepControl) or not control.predicted:
+        return control
+    other = {
+        name
+        for name, values in sim.parameters.items()
+        if "predict_pose" in values and int(float(values["predict_pose"][1])) != PREDICT_BY_TREND
+    }
+    kept = tuple(n for n in control.predicted if n.partition(".")[0] not in other)
+    return control if kept == control.predicted else dataclasses.replace(control, predicted=kept)
 
 
 def versions() -> dict[str, str]:

@@ -28,14 +28,15 @@ class AdaptiveStepper:
         self.error = HoldError(control, prop.input_names(), prop.input_scales())
         self.log = StepLog(inputs=self.error.names, rollback=all(c.can_roll_back for c in comps))
 
-    def _attempt(self, t: float, h: float) -> list[float] | None:
-        """Step every FMU from t over h and propagate at t + h: the inputs' new values, or None if an FMU refused."""
+    def _attempt(self, t: float, h: float, output_time: bool = False) -> list[float] | None:
+        """Step every FMU from t over h and propagate at t + h (fetching the row too at an ``output_time``): the
+        inputs' new values, or None if an FMU refused."""
         try:
             for c in self.comps:
                 c.do_step(t, h)
             for c in self.comps:
                 c.time = t + h
-            self.prop(t + h)
+            self.prop(t + h, record=output_time)
         except FMICallFailed:
             # Ctrl-C or the time limit interrupted the call, or fmi2Fatal: no retry
             interrupted = self.signals is not None and self.signals.pending()
@@ -83,7 +84,7 @@ class AdaptiveStepper:
                     n = max(1, math.ceil((t_out - t) / h - 1e-9))
                     hh = (t_out - t) / n
                     t_new = t_out if n == 1 else t + hh
-                    after = self._attempt(t, hh)
+                    after = self._attempt(t, hh, n == 1)
                     if after is None:  # refused: back to t, shorter
                         log.discarded += 1
                         refused = True
@@ -91,7 +92,7 @@ class AdaptiveStepper:
                         h = max(c.min_step, hh * c.shrink)
                         log.retries.append((t, hh, math.inf, h))
                         continue
-                    err, at = self.error(before, after)
+                    err, at = self.error(before, after, hh)
                     if err > 1.0 and log.rollback and hh > c.min_step:
                         log.rejected += 1
                         self._roll_back(t)
@@ -106,6 +107,7 @@ class AdaptiveStepper:
                 if refused:
                     for comp in self.comps:
                         comp.messages.clear()  # refused attempts logged errors that no longer apply
+                self.error.accepted(before, hh)
                 h = self._next(hh, h, err)
                 t, before = t_new, after
                 prop.last_good = t

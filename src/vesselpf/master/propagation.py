@@ -3,7 +3,9 @@
 A :class:`Propagation` holds, for each batch of the schedule (``graph.schedule``), a fast getter of the batch's
 outputs and, per downstream component, a fast setter with the (index, output, factor, offset) of every connection it
 feeds. Calling it at time t fetches every batch in order and sets the inputs downstream (zero-order hold), or, for
-the inputs selected by ``extrapolate``, their extrapolated midpoint value (docs/performance.md).
+the inputs selected by ``extrapolate``, their extrapolated midpoint value (docs/performance.md). At an output time
+(``record=True``) the last batch of a component fetches all its outputs in the same fmi2GetReal call, where they
+are all up to date, and :attr:`Propagation.row` holds them for the recorder (one call per component fewer).
 """
 
 from __future__ import annotations
@@ -50,6 +52,10 @@ class _Step:
     get: object
     outputs: list[str]
     targets: list[_Target]
+    #: the component's last batch, where every output is up to date: a getter of its batch outputs followed by its
+    #: other outputs, and the position of each of its outputs (recording order) in those values; None: not merged
+    get_all: object = None
+    order: list[int] | None = None
 
 
 def check_extrapolate(extrapolate, links: Sequence[Link]) -> None:
@@ -100,6 +106,29 @@ class Propagation:
                 ]
                 targets.append(_Target(dst, set_, arr, maps, held, [ln.dst_var for ln in lns], scales))
             self.steps.append(_Step(b.component, components[b.component].real_getter(b.outputs), b.outputs, targets))
+        #: component -> its outputs (recording order) fetched by the last propagation with ``record=True``
+        self.row: dict[str, list[float]] | None = None
+        self._merge_recording(components)
+
+    def _merge_recording(self, components: dict[str, ComponentInstance]) -> None:
+        """Give the last batch of each component a getter of all its outputs where they are all Real and up to date
+        there: every input they depend on is unconnected or set by an earlier batch."""
+        last = {step.component: k for k, step in enumerate(self.steps)}
+        connected = {(tg.component, name) for step in self.steps for tg in step.targets for name in tg.inputs}
+        set_so_far: set[tuple[str, str]] = set()
+        for k, step in enumerate(self.steps):
+            info = components[step.component].info
+            outputs = info.outputs
+            up_to_date = all(
+                (step.component, i) not in connected or (step.component, i) in set_so_far
+                for o in outputs
+                for i in info.depends_on(o)
+            )
+            if last[step.component] == k and up_to_date and all(info.variables[o].type == "Real" for o in outputs):
+                full = step.outputs + [o for o in outputs if o not in step.outputs]
+                step.get_all = components[step.component].real_getter(full)
+                step.order = [full.index(o) for o in outputs]
+            set_so_far.update((tg.component, name) for tg in step.targets for name in tg.inputs)
 
     def values(self) -> list[float]:
         """Every connected input's value as last set, in plan order (:meth:`input_names`)."""
@@ -117,11 +146,16 @@ class Propagation:
     def extrapolates(self) -> bool:
         return any(t.held for s in self.steps for t in s.targets)
 
-    def batch(self, t: float, step: _Step) -> None:
-        """Fetch one batch at time ``t`` and set the inputs it feeds."""
+    def batch(self, t: float, step: _Step, record: bool = False) -> None:
+        """Fetch one batch at time ``t`` (with ``record``, all of a merged component's outputs, into :attr:`row`) and
+        set the inputs it feeds."""
         site = self.site
         site.at(step.component, "fmi2GetReal", t)
-        vals = step.get()
+        if record and step.get_all is not None:
+            vals = step.get_all()
+            self.row[step.component] = [vals[i] for i in step.order]
+        else:
+            vals = step.get()
         if not math.isfinite(sum(vals)):
             self.not_finite(step.component, step.outputs, vals, t)
         for tg in step.targets:
@@ -137,10 +171,11 @@ class Propagation:
             site.at(tg.component, "fmi2SetReal")
             tg.set()
 
-    def __call__(self, t: float) -> None:
-        """Propagate every batch in order at time ``t``."""
+    def __call__(self, t: float, record: bool = False) -> None:
+        """Propagate every batch in order at time ``t``; ``record``: an output time (:attr:`row`)."""
+        self.row = {} if record else None
         for step in self.steps:
-            self.batch(t, step)
+            self.batch(t, step, record)
 
     def initialize(self, t0: float, components: dict[str, ComponentInstance]) -> None:
         """Leave initialization mode component by component, each just before its first outputs are fetched (after

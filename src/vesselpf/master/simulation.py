@@ -212,6 +212,7 @@ class Simulation:
             raise ValueError("extrapolate works with a fixed macro step only")
         if exp.control is not None:
             check_input_names("step control: excluded", exp.control.excluded, self.links)
+            check_input_names("step control: predicted", exp.control.predicted, self.links)
             check_input_names("step control: nominals", [n for n, _ in exp.control.nominals], self.links)
         comps = [self.components[c] for c in self.order]
         try:
@@ -278,14 +279,17 @@ class Simulation:
 
     def _recorder_of(self, comps, rec: Recorder, prop: Propagation, site: CallSite):
         """``record(t)``: every output of every component into the recorder (non-finite values fail, named)."""
-        getters = [c.getter(c.info.outputs) for c in comps if c.info.outputs]
+        getters = [(c.name, c.getter(c.info.outputs)) for c in comps if c.info.outputs]
         owners = [c.name for c in comps for _ in c.info.outputs]
 
         def record(t: float) -> None:
+            """The row at t: the values the propagation at t fetched for it (``prop(t, record=True)``), the rest now."""
             row: list[float] = []
+            fetched, prop.row = prop.row or {}, None
             site.at(site.component, "fmi2GetReal (recording)", t)
-            for g in getters:
-                row += g()
+            for name, g in getters:
+                values = fetched.get(name)
+                row += values if values is not None else g()
             if not math.isfinite(sum(row)):
                 for i, v in enumerate(row):
                     if not math.isfinite(v):
@@ -299,7 +303,7 @@ class Simulation:
     ) -> None:
         """Propagate and record at t_0, then every macro step: step all FMUs (inputs held), propagate, record."""
         record = self._recorder_of(comps, rec, prop, site)
-        prop(exp.start)
+        prop(exp.start, record=True)
         for c in comps:
             c.raise_logged_errors("fmi2GetReal (initialization)")
         record(exp.start)
@@ -316,7 +320,7 @@ class Simulation:
                 c.do_step(t, exp.h)
             for c in comps:
                 c.time = tn
-            prop(tn)
+            prop(tn, record=(k + 1) % exp.every == 0)
             _between_steps(signals, site, t)
             if (k + 1) % exp.every == 0:
                 record(tn)

@@ -21,6 +21,7 @@ from ..ssp.standard import (
     FEEDTHROUGH_ANNOTATION,
     INPUT_NOMINALS_ATTRIBUTE,
     NS,
+    PREDICTED_INPUTS_ATTRIBUTE,
     SCHEMAS,
     SSD_NAME,
     STEP_CONTROL_ATTRIBUTES,
@@ -379,8 +380,9 @@ def _read_experiment(root, spec: SystemSpec, label: str) -> None:
                     for attr, field in STEP_CONTROL_ATTRIBUTES.items()
                     if exp.get(attr) is not None
                 }
-                if exp.get(EXCLUDED_INPUTS_ATTRIBUTE) is not None:
-                    settings["excluded"] = tuple(exp.get(EXCLUDED_INPUTS_ATTRIBUTE).split())
+                for attr, field in ((EXCLUDED_INPUTS_ATTRIBUTE, "excluded"), (PREDICTED_INPUTS_ATTRIBUTE, "predicted")):
+                    if exp.get(attr) is not None:
+                        settings[field] = tuple(exp.get(attr).split())
                 if exp.get(INPUT_NOMINALS_ATTRIBUTE) is not None:
                     settings["nominals"] = tuple(
                         _nominal_pair(item, f"{where} {INPUT_NOMINALS_ATTRIBUTE}")
@@ -392,6 +394,7 @@ def _read_experiment(root, spec: SystemSpec, label: str) -> None:
                     raise SystemStructureError(f"{where}: {exc}") from None
                 connected = {f"{c.end_element}.{c.end_connector}" for c in spec.connections}
                 named = {EXCLUDED_INPUTS_ATTRIBUTE: settings.get("excluded", ())}
+                named[PREDICTED_INPUTS_ATTRIBUTE] = settings.get("predicted", ())
                 named[INPUT_NOMINALS_ATTRIBUTE] = [n for n, _ in settings.get("nominals", ())]
                 for attr, names in named.items():
                     bad = sorted(set(names) - connected)

@@ -45,6 +45,10 @@ class StepControl:
     #: (a system's own knowledge: the limited cases' rudder angle is an angle, where the plant's T_r nominal is that of
     #: the paper's unlimited, expanded command)
     nominals: tuple[tuple[str, float], ...] = ()
+    #: connected inputs whose FMU carries them on over a step by the trend of its last two samples (the observer's and
+    #: the controller's measured motion at ``predict_pose = 2``): their error is the residual of that linear
+    #: extrapolation, u(t + h) - [u(t) + h (u(t) - u(t_prev)) / (t - t_prev)], not the hold's change (docs/master.md)
+    predicted: tuple[str, ...] = ()
 
     @property
     def rtol(self) -> float:
@@ -62,8 +66,13 @@ class StepControl:
             raise ValueError(f"step control: min_step = {self.min_step!r} exceeds max_step = {self.max_step!r}")
         if not (self.safety <= 1 and self.shrink < 1 < self.growth):
             raise ValueError("step control: need safety <= 1, shrink < 1 < growth")
-        if isinstance(self.excluded, str) or not all(isinstance(n, str) and "." in n for n in self.excluded):
-            raise ValueError(f"step control: excluded = {self.excluded!r} must be '<component>.<input>' names")
+        for name in ("excluded", "predicted"):
+            names = getattr(self, name)
+            if isinstance(names, str) or not all(isinstance(n, str) and "." in n for n in names):
+                raise ValueError(f"step control: {name} = {names!r} must be '<component>.<input>' names")
+        both = sorted(set(self.excluded) & set(self.predicted))
+        if both:
+            raise ValueError(f"step control: {both} are both excluded and predicted")
         for pair in self.nominals:
             name, value = pair if isinstance(pair, tuple) and len(pair) == 2 else (None, None)
             if not (isinstance(name, str) and "." in name and type(value) in (int, float) and 0 < value < math.inf):
@@ -109,23 +118,42 @@ class StepLog:
 
 
 class HoldError:
-    """The error estimate e of one step from the connected inputs' values before and after it."""
+    """The error estimate e of one step from the connected inputs' values before and after it (and, for the predicted
+    inputs, at the communication point before: :meth:`accepted`)."""
 
     def __init__(self, control: StepControl, names: Sequence[str], scales: Sequence[float]):
         self.names = list(names)
         skip, nominal = set(control.excluded), dict(control.nominals)
-        #: (index, absolute tolerance) of every input the estimate takes
-        self.checked = [
+        #: (index, absolute tolerance) of every input the estimate takes, held and predicted ones apart
+        checked = [
             (i, control.tolerance * nominal.get(n, s)) for i, (n, s) in enumerate(zip(names, scales)) if n not in skip
         ]
+        self.held = [c for c in checked if self.names[c[0]] not in control.predicted]
+        self.predicted = [c for c in checked if self.names[c[0]] in control.predicted]
         self.rtol = control.rtol
+        self._previous: Sequence[float] | None = None  # the inputs at the communication point before the step's start
+        self._h_previous = 0.0
 
-    def __call__(self, before: Sequence[float], after: Sequence[float]) -> tuple[float, int]:
-        """(e, index of the input that sets it)."""
+    def accepted(self, before: Sequence[float], h: float) -> None:
+        """The step of ``h`` from the inputs ``before`` was accepted: the next step's predicted inputs extrapolate from
+        them (as the FMUs' sample memories do)."""
+        self._previous, self._h_previous = before, h
+
+    def __call__(self, before: Sequence[float], after: Sequence[float], h: float = 0.0) -> tuple[float, int]:
+        """(e, index of the input that sets it) of a step of ``h``; the predicted inputs count with the hold's change
+        too while no step was accepted before."""
         worst, at, rtol = 0.0, 0, self.rtol
-        for i, atol in self.checked:
+        for i, atol in self.held:
             a, b = before[i], after[i]
             e = abs(b - a) / (atol + rtol * max(abs(a), abs(b)))
+            if e > worst:
+                worst, at = e, i
+        previous = self._previous
+        ratio = h / self._h_previous if previous is not None else 0.0
+        for i, atol in self.predicted:
+            a, b = before[i], after[i]
+            d = b - a if previous is None else b - (a + (a - previous[i]) * ratio)
+            e = abs(d) / (atol + rtol * max(abs(a), abs(b)))
             if e > worst:
                 worst, at = e, i
         return worst, at

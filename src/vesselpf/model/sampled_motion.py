@@ -20,6 +20,10 @@ from typing import NamedTuple
 
 from .plant import kinematics
 
+#: ``predict_pose`` of the observer and controller FMUs that carries the measured motion on over a step by the trend of
+#: the last two samples (their default): each of the six inputs then follows the linear extrapolation of its samples
+#: to first order, which a master's error estimate can take instead of the hold (``StepControl.predicted``)
+PREDICT_BY_TREND = 2
 #: largest heading change [rad] over one panel of :func:`relative_displacement`
 _TURN_PER_PANEL = 0.2
 #: 3-point Gauss-Legendre rule on [0, 1]: nodes and weights (exact for polynomials of degree 5)

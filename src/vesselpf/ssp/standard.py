@@ -30,6 +30,9 @@ STEP_CONTROL_ATTRIBUTES = {
 EXCLUDED_INPUTS_ATTRIBUTE = "excludedInputs"
 #: attribute of ``vpf:Experiment``: '<component>.<input>=<nominal>' pairs, space-separated -> ``StepControl.nominals``
 INPUT_NOMINALS_ATTRIBUTE = "inputNominals"
+#: attribute of ``vpf:Experiment``: the connected inputs (space-separated) their FMU carries on over a step by the trend
+#: of its last two samples -> ``StepControl.predicted``
+PREDICTED_INPUTS_ATTRIBUTE = "predictedInputs"
 #: component annotation: the component's outputs do not depend directly on its inputs, whatever its model
 #: description says (``docs/own-hull.md``: a third-party hull whose model description gives no dependencies)
 FEEDTHROUGH_ANNOTATION = "org.vesselpf.feedthrough"

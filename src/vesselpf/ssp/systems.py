@@ -81,10 +81,25 @@ def motion_inputs(topology: Topology) -> tuple[str, ...]:
     return tuple(f"{w.end}.{w.end_connector}" for w in topology.wires if w.start_connector in COMMAND_MOTION)
 
 
+#: the components that carry the plant's measured motion on over a step by the trend of their last two samples
+#: (``predict_pose = PREDICT_BY_TREND``, their default; the runner drops them where a parameter sets another mode)
+TREND_PREDICTING = ("observer", "controller")
+
+
+def predicted_inputs(topology: Topology) -> tuple[str, ...]:
+    """The plant's motion (``plant.STATE``) as the trend-predicting components receive it: ``StepControl.predicted``
+    of the case, whose error is the residual of the trend's linear extrapolation (docs/master.md)."""
+    return tuple(
+        f"{w.end}.{w.end_connector}"
+        for w in topology.wires
+        if w.start == "plant" and w.start_connector in STATE and w.end in TREND_PREDICTING
+    )
+
+
 def _experiment(stop: float, topology: Topology, step_control: dict) -> Experiment:
     """A case's DefaultExperiment: fixed stepSize 0.02 s, rows every 0.5 s, error-controlled steps by default."""
     return Experiment(stop=stop, step=0.02, output_interval=0.5).with_step_control(
-        **step_control, excluded=motion_inputs(topology)
+        **step_control, excluded=motion_inputs(topology), predicted=predicted_inputs(topology)
     )
 
 

@@ -27,6 +27,7 @@ from .standard import (
     INPUT_NOMINALS_ATTRIBUTE,
     NS,
     PARAMETER_SET_MIME,
+    PREDICTED_INPUTS_ATTRIBUTE,
     SSD_NAME,
     STEP_CONTROL_ATTRIBUTES,
     VPF_NS,
@@ -212,6 +213,8 @@ def _experiment(root, exp: Experiment) -> None:
     for name, value in exp.step_control:
         if name == "excluded":
             el.set(EXCLUDED_INPUTS_ATTRIBUTE, " ".join(value))
+        elif name == "predicted":
+            el.set(PREDICTED_INPUTS_ATTRIBUTE, " ".join(value))
         elif name == "nominals":
             el.set(INPUT_NOMINALS_ATTRIBUTE, " ".join(f"{n}={real_text(v)}" for n, v in value))
         else:
