@@ -4,6 +4,11 @@ The cases with their default (error-controlled) steps against every monolithic s
 methods and tolerances below), the CPU per macro step at the fixed step 0.02 s, and libcosim's settled errors with and
 without the controller's and observer's ``transfer_delay``. Each measurement in its own process
 (``benchmarks.worker``); raw results to ``benchmarks/results/targets.json``, the tables to ``targets.md``.
+
+The CPU time of this shared machine varies by up to 1.7x within an hour, more than the differences measured here: the
+timed measurements (the default runs, the monolithic solves, the fixed step) run :data:`REPEAT` times, in interleaved
+rounds, and report the least CPU time of their runs (every run's is in the JSON, ``cpu_s_runs``); the ratios compare
+those. Everything else a run reports (steps, errors) is the same in every repetition, or the result says so.
 """
 
 from __future__ import annotations
@@ -36,13 +41,17 @@ MONOLITHIC = {
 }
 #: the cases with actuator limits (issue 11): their default runs against their accurate reference
 LIMITED = ("sine-limited", "zigzag-limited")
+#: runs of each timed measurement (interleaved rounds; the least CPU time is reported)
+REPEAT = 3
+#: the tasks whose CPU time is compared (repeated); the references, libcosim and the instrumented run go once
+TIMED = ("adaptive", "monolithic", "cosim")
 
 
 def jobs(quick: bool) -> list:
     """(label, task, arguments) of every measurement; ``quick``: one solve per case, 100 s in libcosim."""
     out = [(f"reference {c}", "reference", {"case": c}) for c in (*MONOLITHIC, *LIMITED)]
     out += [(f"adaptive {c}", "adaptive", {"case": c}) for c in (*MONOLITHIC, *LIMITED)]
-    out.append(("adaptive sine instrumented", "adaptive", {"case": "sine", "instrument": True}))
+    out.append(("adaptive sine instrumented", "adaptive-instrumented", {"case": "sine", "instrument": True}))
     out += [
         (f"monolithic {c} {m} {tol:g}", "monolithic", {"case": c, "method": m, "rtol": tol, "atol": tol})
         for c, solves in MONOLITHIC.items()
@@ -62,6 +71,32 @@ def jobs(quick: bool) -> list:
                 {"step": 0.02, "stop": stop, "delay": delay, "who": who, "settle": 0.5 * stop},
             )
         )
+    return out
+
+
+def least_cpu(runs: list[dict]) -> dict:
+    """One measurement's result from its repeated ``runs``: the first run's, with the least CPU and wall time of all
+    (and the rates and per-step figures from them), every run's CPU in ``cpu_s_runs``, and ``differs`` naming the
+    figures other than times that were not the same in every run."""
+    ok = [r for r in runs if "cpu_s" in r]
+    if not ok:
+        return runs[0]
+    out = dict(ok[0])
+    for key in ("cpu_s", "wall_s", "cpu_with_load_s", "wall_with_load_s"):
+        if key in out:
+            out[key] = min(r[key] for r in ok)
+    out["cpu_s_runs"] = [r["cpu_s"] for r in ok]
+    steps, stop = out.get("steps"), out.get("stop")
+    if stop:
+        out["rtf_cpu"], out["rtf_wall"] = stop / out["cpu_s"], stop / out["wall_s"]
+    if steps and "us_per_step_cpu" in out:
+        out["us_per_step_cpu"] = out["cpu_s"] / steps * 1e6
+    timing = ("cpu", "wall", "rtf", "us_per_step", "peak_mb")
+    differs = sorted(
+        k for k in out if not k.startswith(timing) and k != "cpu_s_runs" and any(r.get(k) != out[k] for r in ok)
+    )
+    if differs:
+        out["differs"] = differs
     return out
 
 
@@ -149,6 +184,8 @@ def _breakdown_rows(R: dict) -> list:
     L = [
         "#### Where the default sine run's time goes (wall-clock timers around every FMI call; instrumented run)",
         "",
+        "The getReal of each component includes the row at the output times: the propagation fetches it then.",
+        "",
         f"{tot:.2f} s wall ({b['cpu_s']:.2f} s CPU) for {n} accepted macro steps.",
         "",
         "| part | s | % | calls | µs per macro step |",
@@ -156,6 +193,8 @@ def _breakdown_rows(R: dict) -> list:
     ]
     acc = 0.0
     for k, v in b["breakdown_s"].items():
+        if not b["calls"].get(k):  # e.g. the rows' own fetches, which the propagation makes at output times
+            continue
         acc += v
         L.append(f"| {k} | {v:.3f} | {100 * v / tot:.1f} | {b['calls'].get(k, 0)} | {1e6 * v / n:.1f} |")
     L.append(
@@ -171,8 +210,12 @@ def tables(doc: dict) -> str:
         f"Measured {m['date']} on {m['cpu']} ({m['cores']} cores, load average at start "
         f"{', '.join(f'{v:.1f}' for v in m['load_avg_at_start'])}; at the end "
         f"{', '.join(f'{v:.1f}' for v in doc['load_avg_at_end'])}), Python {m['python']}, one measurement at a time"
-        f"{' (QUICK: short runs)' if doc['quick'] else ''}."
+        f"{' (QUICK: short runs)' if doc['quick'] else ''}; CPU times: the least of "
+        f"{doc.get('repeat', 1)} interleaved runs of each measurement."
     )
+    differing = [f"{k} ({', '.join(r['differs'])})" for k, r in R.items() if r.get("differs")]
+    if differing:
+        head += f" Not the same in every run: {'; '.join(differing)}."
     L = [head, "", "#### Targets of issue 13", "", *_target_rows(R)]
     for case in MONOLITHIC:
         L += _solve_rows(R, case)
@@ -187,15 +230,20 @@ def main(argv=None) -> int:
     RESULTS.mkdir(parents=True, exist_ok=True)
     info = machine()
     print(f"machine: {info}", flush=True)
-    results = {}
-    for label, task, args in jobs(a.quick):
-        t = time.time()
-        out = run_task(task, args)
-        results[label] = out
-        print(f"{label}: {time.time() - t:.0f} s {json.dumps(out)[:300]}", flush=True)
+    todo, runs = jobs(a.quick), {}
+    rounds = 1 if a.quick else REPEAT
+    for k in range(rounds):
+        for label, task, args in todo:
+            if k > 0 and task not in TIMED:
+                continue
+            t = time.time()
+            out = run_task(task.removesuffix("-instrumented"), args)
+            runs.setdefault(label, []).append(out)
+            print(f"{label} ({k + 1}/{rounds}): {time.time() - t:.0f} s {json.dumps(out)[:300]}", flush=True)
+    results = {label: least_cpu(r) for label, r in runs.items()}
     import os
 
-    doc = {"machine": info, "quick": a.quick, "results": results, "load_avg_at_end": os.getloadavg()}
+    doc = {"machine": info, "quick": a.quick, "repeat": rounds, "results": results, "load_avg_at_end": os.getloadavg()}
     name = "targets_quick" if a.quick else "targets"
     (RESULTS / f"{name}.json").write_text(json.dumps(doc, indent=1) + "\n")
     text = tables(doc)
