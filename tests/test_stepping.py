@@ -33,6 +33,30 @@ BODIES["picky"] = (
 )
 
 
+# x' = u like the integrator, plus 1e-12 times the number of doStep calls so far: a call count its FMU state does not
+# hold, so a step repeated after a rollback does not give the same x
+BODIES["drifting"] = (
+    """
+        self.u = 0.0
+        self.x = 1.0
+        self.x0 = 1.0
+        self.register_variable(Real("x0", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
+        self.register_variable(Real("u", causality=Fmi2Causality.input))
+        self.register_variable(Real("x", causality=Fmi2Causality.output, getter=lambda: self.x))
+        self.__dict__["calls"] = 0
+
+    def exit_initialization_mode(self):
+        self.x = self.x0
+
+    def do_step(self, t, dt):
+        self.__dict__["calls"] += 1
+        self.x += dt * self.u + 1e-12 * self.__dict__["calls"]
+        return True
+""",
+    {"x": ""},
+)
+
+
 # -- the rules, on synthetic signals ------------------------------------------------------------------------------
 def test_hold_error_is_the_largest_scaled_change():
     control = StepControl(tolerance=1e-2, relative_tolerance=1e-3)
@@ -54,6 +78,8 @@ def test_hold_error_is_the_largest_scaled_change():
         ({"initial_step": math.nan}, "initial_step"),
         ({"growth": 0.5}, "growth"),
         ({"predicted": "observer.x"}, "predicted"),
+        ({"checkpoint_interval": 0}, "checkpoint_interval"),
+        ({"checkpoint_interval": 2.0}, "checkpoint_interval"),
         ({"excluded": ("a.u",), "predicted": ("a.u", "b.u")}, r"\['a.u'\] are both excluded and predicted"),
     ],
 )
@@ -123,6 +149,7 @@ def fmus(tmp_path_factory):
         "integrator": build_fmu("integrator", d, state=True),
         "gain": build_fmu("gain", d, state=True),
         "picky": build_fmu("picky", d, state=True),
+        "drifting": build_fmu("drifting", d, state=True),
         "integrator_nostate": build_fmu("integrator", d),
         "gain_nostate": build_fmu("gain", d),
     }
@@ -180,6 +207,34 @@ def test_a_rejected_step_leaves_no_trace(tmp_path, fmus):
     for name, col in first.columns.items():
         assert col.tolist() == again.columns[name].tolist(), name
     assert first.columns["int.x"][-1] == pytest.approx(exact(log), rel=1e-12)
+
+
+def test_saving_the_states_every_few_steps_gives_the_same_run(tmp_path, fmus):
+    """With the states saved every 8 accepted steps, a refused step repeats the accepted ones since the last save
+    before it is retried: the run is bit for bit the one that saves before every step, with far fewer saves (the
+    picky pass-through refuses every step over 0.05 s, and the steps keep growing into that)."""
+    runs = {}
+    for interval in (1, 8):
+        control = StepControl(tolerance=1.0, initial_step=0.2, max_step=0.5, checkpoint_interval=interval)
+        runs[interval] = Simulation(decay(tmp_path / f"i{interval}", fmus, picky=True)).run(control, 4.0, 0.5)
+    every, few = runs[1].step_log, runs[8].step_log
+    assert few.sizes == every.sizes and few.discarded == every.discarded >= 3
+    assert few.repeated > 0 and few.saves < every.saves == len(every.sizes) and not few.repeat_mismatches
+    for name, col in runs[1].columns.items():
+        assert col.tolist() == runs[8].columns[name].tolist(), name
+
+
+def test_an_fmu_that_does_not_repeat_itself_is_noted(tmp_path, fmus):
+    """A repeated step whose inputs differ from its first run (here an FMU whose output drifts with its number of
+    doStep calls) is noted with its time, and from then on the states are saved before every step."""
+    control = StepControl(tolerance=1.0, initial_step=0.2, max_step=0.5)
+    res = Simulation(decay(tmp_path / "drift", fmus, integrator="drifting", picky=True)).run(control, 4.0, 0.5)
+    log = res.step_log
+    assert res.complete and log.discarded >= 3 and len(log.repeat_mismatches) == 1
+    first = log.repeat_mismatches[0]
+    after = [t for t in log.times if t >= first]
+    assert log.summary()["repeat_mismatches"] == [first]
+    assert log.saves >= len(after)  # every step from there on saved
 
 
 def test_a_refused_step_is_retried_shorter(tmp_path, fmus):

@@ -1,5 +1,11 @@
 """The error-controlled stepping loop (the rules are in :mod:`vesselpf.master.stepping`): step, estimate the hold
-error from the propagated inputs, accept or roll every FMU back to its saved state and retry shorter."""
+error from the propagated inputs, accept or roll every FMU back and retry shorter.
+
+Rollback: every FMU's state is saved every ``StepControl.checkpoint_interval`` accepted steps. A rejected step
+restores the saved states, repeats the accepted steps since (the same doStep calls and propagations; each
+repetition's inputs are compared bit for bit with the first run's), saves the states at the rejected step's start and
+retries from there. An FMU that does not repeat itself exactly is noted in ``StepLog.repeat_mismatches`` and the
+states are then saved before every step."""
 
 from __future__ import annotations
 
@@ -27,6 +33,9 @@ class AdaptiveStepper:
         self.signals = signals
         self.error = HoldError(control, prop.input_names(), prop.input_scales())
         self.log = StepLog(inputs=self.error.names, rollback=all(c.can_roll_back for c in comps))
+        self.interval = control.checkpoint_interval
+        self._saved_at: float | None = None  # the time of the states saved last
+        self._since: list[tuple[float, float, list[float]]] = []  # (t, h, inputs after) of the accepted steps since
 
     def _attempt(self, t: float, h: float, output_time: bool = False) -> list[float] | None:
         """Step every FMU from t over h and propagate at t + h (fetching the row too at an ``output_time``): the
@@ -45,12 +54,38 @@ class AdaptiveStepper:
             return None
         return self.prop.values()
 
-    def _roll_back(self, t: float) -> None:
+    def _save(self, t: float) -> None:
         for c in self.comps:
-            self.site.at(c.name, "fmi2SetFMUstate", t)
+            self.site.at(c.name, "fmi2GetFMUstate", t)
+            c.save_state()
+        self._saved_at, self._since = t, []
+        self.log.saves += 1
+
+    def _roll_back(self, t: float, before: list[float]) -> list[float]:
+        """Every FMU back to its state at ``t`` (the start of the rejected step): the saved states, then the accepted
+        steps since repeated. Returns the inputs at t (``before``, unless a repetition differed)."""
+        saved = self._saved_at
+        for c in self.comps:
+            self.site.at(c.name, "fmi2SetFMUstate", saved)
             c.restore_state()
-            c.time = t
-        self.prop(t)  # the inputs as they were at t
+            c.time = saved
+        self.prop(saved)  # the inputs as they were then
+        if not self._since:
+            return before
+        same = True
+        for t_k, h, first in self._since:
+            for c in self.comps:
+                c.do_step(t_k, h)
+            for c in self.comps:
+                c.time = t_k + h
+            self.prop(t_k + h)
+            self.log.repeated += 1
+            if same and self.prop.values() != first:  # noted once: the states after it follow from it
+                same = False
+                self.log.repeat_mismatches.append(t_k + h)
+                self.interval = 1
+        self._save(t)
+        return self.prop.values()
 
     def _next(self, h_used: float, h_nominal: float, err: float) -> float:
         """The step after an accepted one of ``h_used`` (``h_nominal`` if the output grid did not shorten it)."""
@@ -76,9 +111,8 @@ class AdaptiveStepper:
         before = prop.values()
         for t_out in output_times(start, stop, interval):
             while t < t_out:
-                if log.rollback:
-                    for comp in self.comps:
-                        comp.save_state()
+                if log.rollback and (self._saved_at is None or len(self._since) >= self.interval):
+                    self._save(t)
                 refused = False
                 while True:
                     n = max(1, math.ceil((t_out - t) / h - 1e-9))
@@ -88,14 +122,14 @@ class AdaptiveStepper:
                     if after is None:  # refused: back to t, shorter
                         log.discarded += 1
                         refused = True
-                        self._roll_back(t)
+                        before = self._roll_back(t, before)
                         h = max(c.min_step, hh * c.shrink)
                         log.retries.append((t, hh, math.inf, h))
                         continue
                     err, at = self.error(before, after, hh)
                     if err > 1.0 and log.rollback and hh > c.min_step:
                         log.rejected += 1
-                        self._roll_back(t)
+                        before = self._roll_back(t, before)
                         h = max(c.min_step, hh * max(c.shrink, c.safety / err))
                         log.retries.append((t, hh, err, h))
                         continue
@@ -108,6 +142,8 @@ class AdaptiveStepper:
                     for comp in self.comps:
                         comp.messages.clear()  # refused attempts logged errors that no longer apply
                 self.error.accepted(before, hh)
+                if log.rollback:
+                    self._since.append((t, hh, after))
                 h = self._next(hh, h, err)
                 t, before = t_new, after
                 prop.last_good = t

@@ -49,6 +49,11 @@ class StepControl:
     #: the controller's measured motion at ``predict_pose = 2``): their error is the residual of that linear
     #: extrapolation, u(t + h) - [u(t) + h (u(t) - u(t_prev)) / (t - t_prev)], not the hold's change (docs/master.md)
     predicted: tuple[str, ...] = ()
+    #: accepted steps between two saves of every FMU's state (1: before every step). A rejected step goes back to the
+    #: state saved last and repeats the accepted steps since, checked bit for bit against their first run, before it
+    #: is retried shorter: one fmi2GetFMUstate and one fmi2FreeFMUstate per FMU every this many steps instead of
+    #: every step, and rejections are rare where the steps are long (docs/master.md)
+    checkpoint_interval: int = 8
 
     @property
     def rtol(self) -> float:
@@ -66,6 +71,10 @@ class StepControl:
             raise ValueError(f"step control: min_step = {self.min_step!r} exceeds max_step = {self.max_step!r}")
         if not (self.safety <= 1 and self.shrink < 1 < self.growth):
             raise ValueError("step control: need safety <= 1, shrink < 1 < growth")
+        if not (type(self.checkpoint_interval) is int and self.checkpoint_interval >= 1):
+            raise ValueError(
+                f"step control: checkpoint_interval = {self.checkpoint_interval!r} must be an integer >= 1"
+            )
         for name in ("excluded", "predicted"):
             names = getattr(self, name)
             if isinstance(names, str) or not all(isinstance(n, str) and "." in n for n in names):
@@ -95,6 +104,11 @@ class StepLog:
     retries: list[tuple[float, float, float, float]] = field(default_factory=list)  #: (t, h tried, e, h next)
     discarded: int = 0  #: steps retried because an FMU refused them (fmi2Discard) or returned non-finite outputs
     rollback: bool = True  #: whether steps could be retried (every FMU can get and set its state)
+    saves: int = 0  #: times every FMU's state was saved (``StepControl.checkpoint_interval``)
+    repeated: int = 0  #: accepted steps repeated after going back to a saved state
+    #: times at which a repeated step's propagated inputs differed from its first run (an FMU that does not repeat
+    #: itself exactly); from the first one on, the states are saved before every step
+    repeat_mismatches: list[float] = field(default_factory=list)
 
     @property
     def limiting(self) -> Counter:
@@ -109,6 +123,9 @@ class StepLog:
             "rejected": self.rejected,
             "discarded": self.discarded,
             "rollback": self.rollback,
+            "state_saves": self.saves,
+            "repeated_steps": self.repeated,
+            "repeat_mismatches": list(self.repeat_mismatches),
             "min_step_s": min(self.sizes) if n else None,
             "max_step_s": max(self.sizes) if n else None,
             "mean_step_s": (sum(self.sizes) / n) if n else None,
