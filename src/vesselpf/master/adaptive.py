@@ -41,11 +41,7 @@ class AdaptiveStepper:
         """Step every FMU from t over h and propagate at t + h (fetching the row too at an ``output_time``): the
         inputs' new values, or None if an FMU refused."""
         try:
-            for c in self.comps:
-                c.do_step(t, h)
-            for c in self.comps:
-                c.time = t + h
-            self.prop(t + h, record=output_time)
+            self._advance(t, h, output_time)
         except FMICallFailed:
             # Ctrl-C or the time limit interrupted the call, or fmi2Fatal: no retry
             interrupted = self.signals is not None and self.signals.pending()
@@ -53,6 +49,14 @@ class AdaptiveStepper:
                 raise
             return None
         return self.prop.values()
+
+    def _advance(self, t: float, h: float, output_time: bool = False) -> None:
+        """Step every FMU from t over h and propagate at t + h."""
+        for c in self.comps:
+            c.do_step(t, h)
+        for c in self.comps:
+            c.time = t + h
+        self.prop(t + h, record=output_time)
 
     def _save(self, t: float) -> None:
         for c in self.comps:
@@ -74,11 +78,7 @@ class AdaptiveStepper:
             return before
         same = True
         for t_k, h, first in self._since:
-            for c in self.comps:
-                c.do_step(t_k, h)
-            for c in self.comps:
-                c.time = t_k + h
-            self.prop(t_k + h)
+            self._advance(t_k, h)
             self.log.repeated += 1
             if same and self.prop.values() != first:  # noted once: the states after it follow from it
                 same = False
