@@ -640,7 +640,8 @@ def verify_command(args) -> int:
 def write_docs_data(out_dir="docs/figures", cases: Sequence[str] = ("sine", "zigzag"), grid: bool = True) -> None:
     """Regenerate the numbers of docs/verification.md: per case ``convergence_<case>.json`` (reference cost and
     accuracy, convergence study, theory checks at the default step, global grid), then the figure and the table
-    from every JSON present. Long (tens of minutes): ``python -m vesselpf.verify [--no-grid] [case ...]``."""
+    from every JSON present. Long (tens of minutes): ``python -m vesselpf.analysis.verify [--no-grid] [case ...]``
+    (``--no-grid`` keeps the global grid of the JSON already there)."""
     import json
     from dataclasses import asdict
     from pathlib import Path
@@ -682,12 +683,16 @@ def write_docs_data(out_dir="docs/figures", cases: Sequence[str] = ("sine", "zig
             "settled": settled_errors(cos, 0.75 * case.stop_time),
             "checks": [asdict(c) for c in theory_checks(case, cos)],
         }
+        path = out / f"convergence_{name}.json"
         if grid:
             print(f"[{name}] global grid ...", flush=True)
             t0 = _time.perf_counter()
             entry["grid"] = [asdict(g) for g in global_grid(case)]
             entry["grid_wall"] = _time.perf_counter() - t0
-        (out / f"convergence_{name}.json").write_text(json.dumps(entry, indent=1, default=float))
+        elif path.is_file():  # the grid solves the reference only, which no FMU change moves: keep the last one
+            old = json.loads(path.read_text())
+            entry.update({k: old[k] for k in ("grid", "grid_wall") if k in old})
+        path.write_text(json.dumps(entry, indent=1, default=float))
     write_docs_figure(out)
 
 
