@@ -28,6 +28,21 @@ def test_a_step_beyond_the_work_bound_is_refused_at_once(built_fmus, open_fmu, k
     assert fmu.step(0.02) == 0  # the instance goes on with a sensible step
 
 
+def test_a_step_made_too_stiff_by_the_command_sensitivities_is_refused_naming_them(built_fmus, open_fmu):
+    """A diverging loop hands the plant absurd sensitivities (the zig-zag at a fixed 0.1 s: dT_r/dr ~ 1e25 s after
+    its corner); the refusal names them and the substep they allow, not the max_substep parameter (0.1 s)."""
+    plant = open_fmu(built_fmus["plant"])
+    plant.initialize(dT_r_dr=-1e25)
+    assert plant.step(0.1) == 2  # fmi2Discard
+    (msg,) = plant.errors()
+    assert "dT_r_dr = -1e+25" in msg and "max_substep = " not in msg, msg
+    m = re.search(r"stable at RK4 substeps up to (\S+) s", msg)
+    assert m and 0 < float(m[1]) < 1e-15, msg
+    assert "more than the bound of 100000" in msg
+    plant.set(dT_r_dr=0.0)
+    assert plant.step(0.1) == 0  # the instance goes on once the sensitivities are sane
+
+
 def test_a_state_of_another_format_is_refused(built_fmus, open_fmu):
     """A state names its FMU and its format (another FMU's state: tests/test_pythonfmu_quirks.py)."""
     import json

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 
 from .hull import Vec3, Vessel
-from .integrate import integrate
+from .integrate import MAX_SUBSTEPS, integrate
 
 #: the plant's state (and its FMU's outputs), at the CG: position, heading, velocity relative to the water
 STATE = ("x", "y", "psi", "u_r", "v_r", "r")
@@ -158,6 +158,13 @@ def plant_step(h: Vessel, thrust, rudder, current, sens, state, dt: float, max_s
     T_r_ramp_time_2) says (:data:`RUDDER_RAMP`), one smooth piece at a time, and held after it (all 0: held, the
     arithmetic of ``held_rhs`` bit for bit)."""
     substep = stable_substep(h, sens, max_substep)
+    if substep < max_substep and not dt / substep <= MAX_SUBSTEPS:  # the sensitivities, not max_substep, bind
+        named = ", ".join(f"{n} = {v!r}" for n, v in zip(SENSITIVITIES, sens) if v)
+        raise ValueError(
+            f"step size = {dt!r} s needs {dt / substep:.3g} RK4 substeps, more than the bound of {MAX_SUBSTEPS} per "
+            f"doStep: the command sensitivities ({named}) close a feedback of {feedback_rate(h, sens):.3g} 1/s in "
+            f"the plant, stable at RK4 substeps up to {substep:.3g} s (a diverging loop, or take shorter steps)"
+        )
     pieces, t = [], 0.0
     for rate, duration in ((ramp[0], ramp[1]), (ramp[2], ramp[3]) if len(ramp) > 2 else (0.0, 0.0)):
         duration = min(duration, dt - t) if duration > 0 else 0.0
