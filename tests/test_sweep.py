@@ -268,7 +268,7 @@ def test_a_second_sweep_on_the_same_table_is_refused(tmp_path):
 
 
 def test_a_study_whose_every_run_fails_exits_non_zero(client, tmp_path, monkeypatch, capsys):
-    # step 1 s: the plant's state is not finite within seconds (a real failure; 0.25 s steps are stable)
+    # step 1 s: the plant's state is not finite within seconds (a real failure; 0.1 s steps are stable)
     doc = _doc(current_speed=[0.5, 3.0]) | {"study": {**_doc()["study"], "step": 1.0, "stop": 10.0, "figure": "none"}}
     out = run_study(parse_config(doc), out_dir=tmp_path, client=client, progress=False)
     assert out.all_failed and out.counts["failed"] == 2

@@ -93,7 +93,7 @@ def test_zoh_loop_converges_to_the_reference(sine300):
 
 
 def test_convergence_study_reports_unstable_steps(sine300):
-    # with the commands expanded in the plant's velocities fixed steps up to 0.25 s run; 1 s blows up at t = 3 s
+    # fixed steps up to 0.1 s run the sine (0.125 s fails at t = 0.5 s, docs/verification.md); 1 s blows up at t = 3 s
     rows = convergence(SINE, sine300, steps=(1.0, 0.04, 0.02), stop=30.0, engine="zoh")
     assert [r.complete for r in rows] == [False, True, True]
     assert "not finite" in rows[0].message

@@ -489,7 +489,9 @@ def plot_convergence(studies: dict[str, list[ConvergenceRow]], path) -> None:
         first = next(iter(studies.values()))
         ok = [r for r in first if r.complete]
         if ok:
-            ax.loglog(hh, ok[-1].errors["position"] * hh / ok[-1].step, "k--", lw=0.8, label="first order")
+            e, h0 = ok[-1].errors["position"], ok[-1].step
+            ax.loglog(hh, e * hh / h0, "k--", lw=0.8, label="first order")
+            ax.loglog(hh, e * (hh / h0) ** 2, "k:", lw=0.8, label="second order")
     ax.axhline(0.1, color="r", lw=0.8, ls="-.", label="0.1 m goal")
     ax.set_xlabel("macro step [s]")
     ax.set_ylabel("max position error vs reference [m]")
