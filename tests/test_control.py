@@ -107,3 +107,15 @@ def test_non_positive_Cr_is_an_error():
 def test_invalid_gains_are_named(name):
     with pytest.raises(ControlError, match=name):
         Controller(HULL, SinePath(), ControllerGains(**{name: -1.0}))
+
+
+def test_the_delay_prediction_refuses_absurd_sensitivities_naming_them():
+    """The controller's prediction over a transfer delay integrates the plant's expanded commands as the plant does:
+    a sensitivity that would need more RK4 substeps than the work bound is named, as the plant names it."""
+    ctl = Controller(HULL, SinePath(), GAINS)
+    meas = (0.0, 0.0, 0.1, 5.0, 0.0, 0.0)
+    sane = ctl.predict_measurement(meas, 0.0, 0.0, 1e5, 0.01, ctl.sensitivities(meas), 0.02)
+    assert all(math.isfinite(v) for v in sane)
+    with pytest.raises(ValueError, match=r"dT_r_dr = -1e\+25\).*stable at RK4 substeps up to") as info:
+        ctl.predict_measurement(meas, 0.0, 0.0, 1e5, 0.01, (0.0, 0.0, 0.0, -1e25), 0.02)
+    assert "max_substep" not in str(info.value)

@@ -273,7 +273,7 @@ class Controller:
         (``plant.held_rhs`` at the estimated current), under the commands the plant applies meanwhile: the ones
         the controller gave last, expanded in the velocities with ``sens`` as the plant expands them. For hosts that
         pass values on one macro step late (libcosim, ecos: docs/interoperability.md)."""
-        substep = stable_substep(self.hull, sens, _PREDICTION_SUBSTEP)
+        substep = stable_substep(self.hull, sens, _PREDICTION_SUBSTEP, delay)
         rhs = held_rhs(self.hull, thrust, rudder, (Vx_hat, Vy_hat), sens, meas_cg)
         return integrate(rhs, tuple(meas_cg), delay, substep)
 

@@ -76,11 +76,21 @@ def feedback_rate(h: Vessel, sens) -> float:
     return abs(yaw * sens[3]) + abs(h.b11 / h.m11 * sens[0])
 
 
-def stable_substep(h: Vessel, sens, max_substep: float) -> float:
+def stable_substep(h: Vessel, sens, max_substep: float, duration: float | None = None) -> float:
     """The RK4 substep of a plant step: at most ``max_substep``, and short enough for the feedback the expanded
-    commands add (``sens``; None or zeros: none) to stay stable, |rate x substep| <= 2.5 < 2.78."""
+    commands add (``sens``; None or zeros: none) to stay stable, |rate x substep| <= 2.5 < 2.78. With the step's
+    ``duration``: ValueError naming the sensitivities if that substep needs more than ``MAX_SUBSTEPS`` of them (an
+    absurd sensitivity, from a diverging loop, must not be reported as the ``max_substep`` parameter)."""
     rate = feedback_rate(h, sens) if sens else 0.0
-    return min(max_substep, 2.5 / rate) if rate > 0 else max_substep
+    substep = min(max_substep, 2.5 / rate) if rate > 0 else max_substep
+    if duration is not None and substep < max_substep and not duration / substep <= MAX_SUBSTEPS:
+        named = ", ".join(f"{n} = {v!r}" for n, v in zip(SENSITIVITIES, sens) if v)
+        raise ValueError(
+            f"step size = {duration!r} s needs {duration / substep:.3g} RK4 substeps, more than the bound of "
+            f"{MAX_SUBSTEPS} per doStep: the command sensitivities ({named}) close a feedback of {rate:.3g} 1/s in "
+            f"the plant, stable at RK4 substeps up to {substep:.3g} s (a diverging loop, or take shorter steps)"
+        )
+    return substep
 
 
 def _state_equation(h: Vessel, current):
@@ -157,14 +167,7 @@ def plant_step(h: Vessel, thrust, rudder, current, sens, state, dt: float, max_s
     expanded by ``sens``, the rudder angle moving as ``ramp`` = (T_r_rate, T_r_ramp_time, T_r_rate_2,
     T_r_ramp_time_2) says (:data:`RUDDER_RAMP`), one smooth piece at a time, and held after it (all 0: held, the
     arithmetic of ``held_rhs`` bit for bit)."""
-    substep = stable_substep(h, sens, max_substep)
-    if substep < max_substep and not dt / substep <= MAX_SUBSTEPS:  # the sensitivities, not max_substep, bind
-        named = ", ".join(f"{n} = {v!r}" for n, v in zip(SENSITIVITIES, sens) if v)
-        raise ValueError(
-            f"step size = {dt!r} s needs {dt / substep:.3g} RK4 substeps, more than the bound of {MAX_SUBSTEPS} per "
-            f"doStep: the command sensitivities ({named}) close a feedback of {feedback_rate(h, sens):.3g} 1/s in "
-            f"the plant, stable at RK4 substeps up to {substep:.3g} s (a diverging loop, or take shorter steps)"
-        )
+    substep = stable_substep(h, sens, max_substep, dt)
     pieces, t = [], 0.0
     for rate, duration in ((ramp[0], ramp[1]), (ramp[2], ramp[3]) if len(ramp) > 2 else (0.0, 0.0)):
         duration = min(duration, dt - t) if duration > 0 else 0.0
