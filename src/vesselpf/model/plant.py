@@ -88,7 +88,8 @@ def stable_substep(h: Vessel, sens, max_substep: float, duration: float | None =
         raise ValueError(
             f"step size = {duration!r} s needs {duration / substep:.3g} RK4 substeps, more than the bound of "
             f"{MAX_SUBSTEPS} per doStep: the command sensitivities ({named}) close a feedback of {rate:.3g} 1/s in "
-            f"the plant, stable at RK4 substeps up to {substep:.3g} s (a diverging loop, or take shorter steps)"
+            f"the plant, stable at RK4 substeps up to {substep:.3g} s: take shorter communication steps (absurd "
+            "sensitivities come from a diverging loop)"
         )
     return substep
 
