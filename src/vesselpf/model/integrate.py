@@ -3,7 +3,8 @@
 Classical Runge-Kutta, standard library only: the plant, observer and controller FMUs integrate with it. The step
 is written once (:data:`_RK4_TEMPLATE`) and unrolled for each state length the first time it is met: the loop over
 the components through ``zip`` and list comprehensions cost 4 µs of a 7.7 µs plant substep, the unrolled scalar
-arithmetic 1.1 µs (``benchmarks.percall``); the operations are the same, in the same order (identical bits, tested).
+arithmetic 1.1 µs (``timeit``, the plant's 6 states); the operations are the same, in the same order (identical
+bits, tested).
 """
 
 from __future__ import annotations
