@@ -81,6 +81,10 @@ def test_hold_error_is_the_largest_scaled_change():
         ({"checkpoint_interval": 0}, "checkpoint_interval"),
         ({"checkpoint_interval": 2.0}, "checkpoint_interval"),
         ({"excluded": ("a.u",), "predicted": ("a.u", "b.u")}, r"\['a.u'\] are both excluded and predicted"),
+        ({"ramped": (("a.u", ("a.rate",)),)}, "ramped entry"),  # a rate without its duration
+        ({"ramped": (("a.u", ()),)}, "ramped entry"),
+        ({"ramped": ("a.u",)}, "ramped entry"),
+        ({"ramped": (("a.u", ("a.rate", "a.time")),), "predicted": ("a.u",)}, "ramped and also excluded or predicted"),
     ],
 )
 def test_step_control_settings_are_checked(settings, word):
@@ -109,6 +113,26 @@ def test_a_predicted_input_counts_with_the_residual_of_its_trend():
     assert at == 1 and err == pytest.approx(0.2)
     err, at = e([0.001, 0.5], [0.004, 0.75], 0.25)  # b exactly on its trend: a's hold change sets e
     assert at == 0 and err == pytest.approx(0.3)
+
+
+def test_a_ramped_input_counts_with_what_its_motion_within_the_step_misses():
+    """An input its FMU moves within the step at a rate for a duration, then at a second rate (the plant's rudder angle
+    behind the rate-limited gear): its error is u(t + h) - [u(t) + the motion over h], each piece cut at the step's
+    end; with the rates 0 it is the hold's change."""
+    pieces = ("p.rate", "p.time", "p.rate_2", "p.time_2")
+    control = StepControl(tolerance=1e-3, relative_tolerance=0.0, ramped=(("p.T", pieces),), excluded=pieces)
+    names = ["a.u", "p.T", *pieces]
+    e = HoldError(control, names, [1.0] * len(names))
+    # at 0.05 /s for 0.2 s, then at -0.02 /s for 1 s: over h = 0.5 s it moves 0.01 - 0.006 = 0.004
+    before = [0.0, 0.3, 0.05, 0.2, -0.02, 1.0]
+    err, at = e(before, [0.0, 0.3 + 0.004 + 0.0005, 0.05, 0.2, -0.02, 1.0], 0.5)
+    assert at == 1 and err == pytest.approx(0.5)  # only the 0.0005 beyond the motion counts
+    err, at = e(before, [0.0002, 0.3 + 0.004, 0.0, 0.0, 0.0, 0.0], 0.5)  # on its motion: a's change sets e
+    assert at == 0 and err == pytest.approx(0.2)
+    # a step shorter than the first piece: only 0.1 s of it, 0.005
+    assert e(before, [0.0, 0.305, 0.0, 0.0, 0.0, 0.0], 0.1)[0] == pytest.approx(0.0, abs=1e-9)
+    held = [0.0, 0.3, 0.0, 0.0, 0.0, 0.0]  # no motion: the hold's change
+    assert e(held, [0.0, 0.302, 0.0, 0.0, 0.0, 0.0], 0.5) == (pytest.approx(2.0), 1)
 
 
 def test_a_system_nominal_replaces_the_fmi_nominals_of_its_input():
@@ -355,7 +379,7 @@ def test_a_malformed_input_nominal_names_the_ssd_attribute(tmp_path, value, word
     assert words in str(err.value)
 
 
-@pytest.mark.parametrize("attribute", ["excludedInputs", "inputNominals", "predictedInputs"])
+@pytest.mark.parametrize("attribute", ["excludedInputs", "inputNominals", "predictedInputs", "rampedInputs"])
 def test_an_ssd_that_names_an_unconnected_input_fails_on_loading(tmp_path, attribute):
     from vesselpf.master.errors import SystemStructureError
 
@@ -363,6 +387,7 @@ def test_an_ssd_that_names_an_unconnected_input_fails_on_loading(tmp_path, attri
         "excludedInputs": "plant.dT_u_du_r plant.no_such_input",
         "inputNominals": "plant.T_r=1.0 plant.no_such_input=2.0",
         "predictedInputs": "observer.x plant.no_such_input",
+        "rampedInputs": "plant.T_r=plant.T_u,plant.no_such_input",
     }[attribute]
     with pytest.raises(SystemStructureError, match=rf"SystemStructure.ssd.*{attribute}: \['plant.no_such_input'\]"):
         Simulation(_case_with_experiment(tmp_path, **{attribute: value}))
@@ -415,5 +440,41 @@ def test_a_component_set_to_another_pose_mode_has_no_predicted_inputs():
     sim = Simulation(built_case("sine"), {"observer.predict_pose": 2})
     try:
         assert predictions_in_force(stepping_of(sim.spec), sim) == stepping_of(sim.spec)
+    finally:
+        sim.close()
+
+
+def test_the_limited_cases_count_the_gear_command_by_its_trend_and_the_rudder_by_its_motion():
+    """Behind the rate-limited gear the actuators carry the rudder command on at the slope of its last two samples and
+    the plant moves the rudder angle within its step as the gear does: the limited cases' SSDs declare
+    ``actuators.T_r_cmd`` predicted and ``plant.T_r`` ramped. A gear that does not extrapolate (its option off, a servo
+    lag, no rate limit) holds the command: the runner then counts it with the hold's change again."""
+    from vesselpf.model.plant import RUDDER_RAMP
+    from vesselpf.runner import built_case, predictions_in_force, stepping_of
+
+    sim = Simulation(built_case("sine-limited"))
+    try:
+        control = stepping_of(sim.spec)
+        assert "actuators.T_r_cmd" in control.predicted
+        assert control.ramped == (("plant.T_r", tuple(f"plant.{n}" for n in RUDDER_RAMP)),)
+        assert predictions_in_force(control, sim) == control
+    finally:
+        sim.close()
+    for overrides in (
+        {"actuators.command_extrapolation": 0},
+        {"actuators.rudder_time_constant": 0.5},
+        {"actuators.rudder_rate": 0.0},
+    ):
+        sim = Simulation(built_case("sine-limited"), overrides)
+        try:
+            kept = predictions_in_force(stepping_of(sim.spec), sim)
+        finally:
+            sim.close()
+        assert "actuators.T_r_cmd" not in kept.predicted and "controller.x" in kept.predicted, overrides
+    sim = Simulation(built_case("sine"))
+    try:
+        assert stepping_of(sim.spec).ramped == () and not any(
+            n.startswith("actuators.") for n in stepping_of(sim.spec).predicted
+        )
     finally:
         sim.close()

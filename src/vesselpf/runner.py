@@ -246,17 +246,37 @@ def stepping_of(spec, step=None, tolerance=None, rtol=None, max_step=None):
 
 
 def predictions_in_force(control, sim):
-    """``control`` without the predicted inputs of a component whose ``predict_pose`` an SSV or override set to another
-    mode than the trend (``PREDICT_BY_TREND``): it holds or carries them on otherwise, and the hold's change is their
-    error (``StepControl.predicted``, docs/master.md)."""
+    """``control`` without the predicted inputs of a component that does not extrapolate them as set: an observer or
+    controller whose ``predict_pose`` an SSV or override set to another mode than the trend (``PREDICT_BY_TREND``), an
+    actuators component whose rudder channel is not a pure rate limit or whose ``command_extrapolation`` is off. It
+    holds or carries them on otherwise, and the hold's change is their error (``StepControl.predicted``,
+    docs/master.md)."""
     if not isinstance(control, StepControl) or not control.predicted:
         return control
-    other = {
-        name
-        for name, values in sim.parameters.items()
-        if "predict_pose" in values and int(float(values["predict_pose"][1])) != PREDICT_BY_TREND
-    }
-    kept = tuple(n for n in control.predicted if n.partition(".")[0] not in other)
+
+    def value(component: str, name: str) -> float:
+        """The parameter as the run sets it: an SSV or override, else the FMU's start value."""
+        given = sim.parameters.get(component, {})
+        if name in given:
+            return float(given[name][1])
+        var = sim.components[component].info.variables.get(name)
+        return float(var.start) if var is not None and var.start is not None else math.nan
+
+    def extrapolates(component: str) -> bool:
+        info = sim.components[component].info if component in sim.components else None
+        if info is None:
+            return False
+        if "predict_pose" in info.variables:
+            return int(value(component, "predict_pose")) == PREDICT_BY_TREND
+        if "command_extrapolation" in info.variables:  # the gear extrapolates only as a pure rate limit
+            return (
+                int(value(component, "command_extrapolation")) == 1
+                and value(component, "rudder_rate") > 0
+                and not value(component, "rudder_time_constant") > 0
+            )
+        return True
+
+    kept = tuple(n for n in control.predicted if extrapolates(n.partition(".")[0]))
     return control if kept == control.predicted else dataclasses.replace(control, predicted=kept)
 
 

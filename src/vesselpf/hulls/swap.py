@@ -122,8 +122,8 @@ def zoh_step_ceiling(case: CaseStudy) -> float:
 
 def _swapped_experiment(experiment, case: CaseStudy, wires=None):
     """The case's experiment with steps no longer than the plain hold's ceiling (behind actuators, than
-    ``HELD_RUDDER_MAX_STEP``; nor than the case's own), and only those of its excluded and predicted inputs and
-    nominals that ``wires`` (the swapped connections) still connect."""
+    ``HELD_RUDDER_MAX_STEP``; nor than the case's own), and only those of its excluded, predicted and ramped inputs
+    and nominals that ``wires`` (the swapped connections) still connect."""
     ceiling = zoh_step_ceiling(case)
     if case.actuator_limits != NO_LIMITS:  # their hull holds the rudder angle over its step, behind a rate limit
         ceiling = min(ceiling, HELD_RUDDER_MAX_STEP)
@@ -132,11 +132,13 @@ def _swapped_experiment(experiment, case: CaseStudy, wires=None):
     connected = {f"{w.end}.{w.end_connector}" for w in wires or ()}
     excluded, predicted = (tuple(n for n in settings.get(k, ()) if n in connected) for k in ("excluded", "predicted"))
     nominals = tuple((n, v) for n, v in settings.get("nominals", ()) if n in connected)
+    ramped = tuple((n, p) for n, p in settings.get("ramped", ()) if {n, *p} <= connected)
     return experiment.with_step_control(
         max_step=ceiling if own is None else min(own, ceiling),
         excluded=excluded,
         nominals=nominals,
         predicted=predicted,
+        ramped=ramped,
     )
 
 

@@ -214,6 +214,8 @@ class Simulation:
             check_input_names("step control: excluded", exp.control.excluded, self.links)
             check_input_names("step control: predicted", exp.control.predicted, self.links)
             check_input_names("step control: nominals", [n for n, _ in exp.control.nominals], self.links)
+            ramped = [n for name, pieces in exp.control.ramped for n in (name, *pieces)]
+            check_input_names("step control: ramped", ramped, self.links)
         comps = [self.components[c] for c in self.order]
         try:
             rec = Recorder(*self._columns(comps), csv_path)

@@ -22,6 +22,7 @@ from ..ssp.standard import (
     INPUT_NOMINALS_ATTRIBUTE,
     NS,
     PREDICTED_INPUTS_ATTRIBUTE,
+    RAMPED_INPUTS_ATTRIBUTE,
     SCHEMAS,
     SSD_NAME,
     STEP_CONTROL_ATTRIBUTES,
@@ -388,6 +389,11 @@ def _read_experiment(root, spec: SystemSpec, label: str) -> None:
                         _nominal_pair(item, f"{where} {INPUT_NOMINALS_ATTRIBUTE}")
                         for item in exp.get(INPUT_NOMINALS_ATTRIBUTE).split()
                     )
+                if exp.get(RAMPED_INPUTS_ATTRIBUTE) is not None:
+                    settings["ramped"] = tuple(
+                        _ramped_entry(item, f"{where} {RAMPED_INPUTS_ATTRIBUTE}")
+                        for item in exp.get(RAMPED_INPUTS_ATTRIBUTE).split()
+                    )
                 try:
                     spec.step_control = StepControl(**settings).check()
                 except ValueError as exc:
@@ -396,10 +402,21 @@ def _read_experiment(root, spec: SystemSpec, label: str) -> None:
                 named = {EXCLUDED_INPUTS_ATTRIBUTE: settings.get("excluded", ())}
                 named[PREDICTED_INPUTS_ATTRIBUTE] = settings.get("predicted", ())
                 named[INPUT_NOMINALS_ATTRIBUTE] = [n for n, _ in settings.get("nominals", ())]
+                ramped = settings.get("ramped", ())
+                named[RAMPED_INPUTS_ATTRIBUTE] = [n for name, pieces in ramped for n in (name, *pieces)]
                 for attr, names in named.items():
                     bad = sorted(set(names) - connected)
                     if bad:
                         raise SystemStructureError(f"{where} {attr}: {bad} name no connected input")
+
+
+def _ramped_entry(item: str, where: str) -> tuple[str, tuple[str, ...]]:
+    """``'<component>.<input>=<rate>,<duration>,...'`` -> (name, (rate, duration, ...)); SystemStructureError naming the
+    item otherwise (the names themselves are checked with the step control)."""
+    name, sep, text = item.partition("=")
+    if not sep or not text:
+        raise SystemStructureError(f"{where}: {item!r} is not '<component>.<input>=<rate>,<duration>,...'")
+    return name, tuple(text.split(","))
 
 
 def _nominal_pair(item: str, where: str) -> tuple[str, float]:

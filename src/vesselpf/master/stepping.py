@@ -49,6 +49,12 @@ class StepControl:
     #: the controller's measured motion at ``predict_pose = 2``): their error is the residual of that linear
     #: extrapolation, u(t + h) - [u(t) + h (u(t) - u(t_prev)) / (t - t_prev)], not the hold's change (docs/master.md)
     predicted: tuple[str, ...] = ()
+    #: connected inputs their FMU moves within a step as other connected inputs say, (input, (rate_1, duration_1,
+    #: rate_2, duration_2, ...)): from the communication point at rate_1 for duration_1, then at rate_2, ..., then
+    #: held (the plant's rudder angle behind a rate-limited gear, ``plant.RUDDER_RAMP``). Their error is what that
+    #: motion misses, u(t + h) - [u(t) + sum_k rate_k x (the part of duration_k within h)], not the hold's change
+    #: (docs/master.md); the rate and duration inputs themselves belong in ``excluded``
+    ramped: tuple[tuple[str, tuple[str, ...]], ...] = ()
     #: accepted steps between two saves of every FMU's state (1: before every step). A rejected step goes back to the
     #: state saved last and repeats the accepted steps since, checked bit for bit against their first run, before it
     #: is retried shorter: one fmi2GetFMUstate and one fmi2FreeFMUstate per FMU every this many steps instead of
@@ -82,6 +88,22 @@ class StepControl:
         both = sorted(set(self.excluded) & set(self.predicted))
         if both:
             raise ValueError(f"step control: {both} are both excluded and predicted")
+        for entry in self.ramped:
+            name, pieces = entry if isinstance(entry, tuple) and len(entry) == 2 else (None, None)
+            if not (
+                isinstance(name, str)
+                and "." in name
+                and isinstance(pieces, tuple)
+                and pieces
+                and len(pieces) % 2 == 0
+                and all(isinstance(n, str) and "." in n for n in pieces)
+            ):
+                raise ValueError(
+                    f"step control: ramped entry {entry!r} must be ('<component>.<input>', (rate, duration, ...)) "
+                    "with '<component>.<input>' names in pairs"
+                )
+            if name in self.excluded or name in self.predicted:
+                raise ValueError(f"step control: {name!r} is ramped and also excluded or predicted")
         for pair in self.nominals:
             name, value = pair if isinstance(pair, tuple) and len(pair) == 2 else (None, None)
             if not (isinstance(name, str) and "." in name and type(value) in (int, float) and 0 < value < math.inf):
@@ -145,8 +167,16 @@ class HoldError:
         checked = [
             (i, control.tolerance * nominal.get(n, s)) for i, (n, s) in enumerate(zip(names, scales)) if n not in skip
         ]
-        self.held = [c for c in checked if self.names[c[0]] not in control.predicted]
+        index = {n: i for i, n in enumerate(self.names)}
+        moves = dict(control.ramped)
+        self.held = [c for c in checked if self.names[c[0]] not in control.predicted and self.names[c[0]] not in moves]
         self.predicted = [c for c in checked if self.names[c[0]] in control.predicted]
+        #: (index, absolute tolerance, ((index of rate, index of duration), ...)) of every ramped input
+        self.ramped = [
+            (i, atol, tuple((index[r], index[d]) for r, d in zip(moves[n][::2], moves[n][1::2])))
+            for i, atol in checked
+            if (n := self.names[i]) in moves
+        ]
         self.rtol = control.rtol
         self._previous: Sequence[float] | None = None  # the inputs at the communication point before the step's start
         self._h_previous = 0.0
@@ -171,6 +201,16 @@ class HoldError:
             a, b = before[i], after[i]
             d = b - a if previous is None else b - (a + (a - previous[i]) * ratio)
             e = abs(d) / (atol + rtol * max(abs(a), abs(b)))
+            if e > worst:
+                worst, at = e, i
+        for i, atol, pieces in self.ramped:
+            a, b = before[i], after[i]
+            moved, left = 0.0, h
+            for r, d in pieces:  # as the FMU moves it: each piece from where the last ended, cut at the step's end
+                span = min(before[d], left) if before[d] > 0 else 0.0
+                moved += before[r] * span
+                left -= span
+            e = abs(b - a - moved) / (atol + rtol * max(abs(a), abs(b)))
             if e > worst:
                 worst, at = e, i
         return worst, at

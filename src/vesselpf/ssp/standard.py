@@ -33,6 +33,9 @@ INPUT_NOMINALS_ATTRIBUTE = "inputNominals"
 #: attribute of ``vpf:Experiment``: the connected inputs (space-separated) their FMU carries on over a step by the trend
 #: of its last two samples -> ``StepControl.predicted``
 PREDICTED_INPUTS_ATTRIBUTE = "predictedInputs"
+#: attribute of ``vpf:Experiment``: '<component>.<input>=<rate>,<duration>,...' entries (space-separated), inputs their
+#: FMU moves within a step at the connected rates for the connected durations -> ``StepControl.ramped``
+RAMPED_INPUTS_ATTRIBUTE = "rampedInputs"
 #: component annotation: the component's outputs do not depend directly on its inputs, whatever its model
 #: description says (``docs/own-hull.md``: a third-party hull whose model description gives no dependencies)
 FEEDTHROUGH_ANNOTATION = "org.vesselpf.feedthrough"

@@ -18,7 +18,7 @@ from pathlib import Path
 from lxml import etree
 
 from ..model.observer import CurrentEstimate
-from ..model.plant import COMMAND_MOTION, SENSITIVITIES, STATE
+from ..model.plant import COMMAND_MOTION, RUDDER_RAMP, SENSITIVITIES, STATE
 from ..resources import data_dir
 from .standard import NS, SSD_NAME
 from .write import ComponentDoc, Experiment, Wire, connectors_of, md_units, single_binding_ssp, ssd_xml, write_archive
@@ -86,20 +86,42 @@ def motion_inputs(topology: Topology) -> tuple[str, ...]:
 TREND_PREDICTING = ("observer", "controller")
 
 
+#: the commands a component carries on over a step by the slope of their last two samples: the rudder command of the
+#: actuators' pure rate-limited gear (``command_extrapolation = 1``, the default; the runner drops it where the rudder
+#: channel is not a pure rate limit or the option is off, ``runner.predictions_in_force``)
+COMMAND_EXTRAPOLATING = {"actuators": ("T_r_cmd",)}
+
+
 def predicted_inputs(topology: Topology) -> tuple[str, ...]:
-    """The plant's motion (``plant.STATE``) as the trend-predicting components receive it: ``StepControl.predicted``
-    of the case, whose error is the residual of the trend's linear extrapolation (docs/master.md)."""
+    """The plant's motion (``plant.STATE``) as the trend-predicting components receive it, and the commands of
+    :data:`COMMAND_EXTRAPOLATING`: ``StepControl.predicted`` of the case, whose error is the residual of the linear
+    extrapolation (docs/master.md)."""
     return tuple(
         f"{w.end}.{w.end_connector}"
         for w in topology.wires
-        if w.start == "plant" and w.start_connector in STATE and w.end in TREND_PREDICTING
+        if (w.start == "plant" and w.start_connector in STATE and w.end in TREND_PREDICTING)
+        or w.end_connector in COMMAND_EXTRAPOLATING.get(w.end, ())
+    )
+
+
+def ramped_inputs(topology: Topology) -> tuple[tuple[str, tuple[str, ...]], ...]:
+    """The rudder angle of a component that receives its motion within the step (every ``plant.RUDDER_RAMP`` input
+    connected: the plant behind the actuators' gear), with those inputs: ``StepControl.ramped`` of the case."""
+    ends = {(w.end, w.end_connector) for w in topology.wires}
+    return tuple(
+        (f"{c}.T_r", tuple(f"{c}.{n}" for n in RUDDER_RAMP))
+        for c in dict.fromkeys(w.end for w in topology.wires)
+        if (c, "T_r") in ends and all((c, n) in ends for n in RUDDER_RAMP)
     )
 
 
 def _experiment(stop: float, topology: Topology, step_control: dict) -> Experiment:
     """A case's DefaultExperiment: fixed stepSize 0.02 s, rows every 0.5 s, error-controlled steps by default."""
     return Experiment(stop=stop, step=0.02, output_interval=0.5).with_step_control(
-        **step_control, excluded=motion_inputs(topology), predicted=predicted_inputs(topology)
+        **step_control,
+        excluded=motion_inputs(topology),
+        predicted=predicted_inputs(topology),
+        ramped=ramped_inputs(topology),
     )
 
 

@@ -28,6 +28,7 @@ from .standard import (
     NS,
     PARAMETER_SET_MIME,
     PREDICTED_INPUTS_ATTRIBUTE,
+    RAMPED_INPUTS_ATTRIBUTE,
     SSD_NAME,
     STEP_CONTROL_ATTRIBUTES,
     VPF_NS,
@@ -217,6 +218,9 @@ def _experiment(root, exp: Experiment) -> None:
             el.set(PREDICTED_INPUTS_ATTRIBUTE, " ".join(value))
         elif name == "nominals":
             el.set(INPUT_NOMINALS_ATTRIBUTE, " ".join(f"{n}={real_text(v)}" for n, v in value))
+        elif name == "ramped":
+            if value:
+                el.set(RAMPED_INPUTS_ATTRIBUTE, " ".join(f"{n}={','.join(pieces)}" for n, pieces in value))
         else:
             el.set(fields[name], real_text(value))
 
