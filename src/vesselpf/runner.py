@@ -266,11 +266,11 @@ def predictions_in_force(control, sim):
         info = sim.components[component].info if component in sim.components else None
         if info is None:
             return False
-        if "predict_pose" in info.variables:
-            return int(value(component, "predict_pose")) == PREDICT_BY_TREND
+        if "predict_pose" in info.variables:  # (a value without a start is NaN: equal to no mode)
+            return value(component, "predict_pose") == PREDICT_BY_TREND
         if "command_extrapolation" in info.variables:  # the gear extrapolates only as a pure rate limit
             return (
-                int(value(component, "command_extrapolation")) == 1
+                value(component, "command_extrapolation") == 1
                 and value(component, "rudder_rate") > 0
                 and not value(component, "rudder_time_constant") > 0
             )
