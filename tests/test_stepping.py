@@ -35,25 +35,16 @@ BODIES["picky"] = (
 
 # x' = u like the integrator, plus 1e-12 times the number of doStep calls so far: a call count its FMU state does not
 # hold, so a step repeated after a rollback does not give the same x
+_INTEGRATOR, _INTEGRATOR_OUTPUTS = BODIES["integrator"]
+_EULER = "        self.x += dt * self.u\n"
+assert _INTEGRATOR.count(_EULER) == 1
 BODIES["drifting"] = (
-    """
-        self.u = 0.0
-        self.x = 1.0
-        self.x0 = 1.0
-        self.register_variable(Real("x0", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
-        self.register_variable(Real("u", causality=Fmi2Causality.input))
-        self.register_variable(Real("x", causality=Fmi2Causality.output, getter=lambda: self.x))
-        self.__dict__["calls"] = 0
-
-    def exit_initialization_mode(self):
-        self.x = self.x0
-
-    def do_step(self, t, dt):
-        self.__dict__["calls"] += 1
-        self.x += dt * self.u + 1e-12 * self.__dict__["calls"]
-        return True
-""",
-    {"x": ""},
+    _INTEGRATOR.replace(
+        _EULER,
+        '        self.__dict__["calls"] = self.__dict__.get("calls", 0) + 1\n'
+        '        self.x += dt * self.u + 1e-12 * self.__dict__["calls"]\n',
+    ),
+    _INTEGRATOR_OUTPUTS,
 )
 
 
