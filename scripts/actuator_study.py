@@ -60,7 +60,8 @@ def both(label: str, case, stop=None, step=None, corner=None) -> None:
         cos = simulate(case.name, step=step, stop=stop, parameters=params)
     except SimulationError as exc:
         cos = exc.result
-    show(f"{label}, co-simulation h = {step or case.step:g} s", cos, corner, time.perf_counter() - t0)
+    steps = f"h = {step:g} s" if step else "the case's error-controlled steps"
+    show(f"{label}, co-simulation, {steps}", cos, corner, time.perf_counter() - t0)
 
 
 def part_paper() -> None:
