@@ -6,6 +6,7 @@ resident memory (``ru_maxrss``) of a process is then the peak of that measuremen
 
 from __future__ import annotations
 
+import hashlib
 import json
 import resource
 import sys
@@ -39,20 +40,36 @@ def since(start):
 
 
 # -- the accurate reference (truth for every error) --------------------------------------------------------------
+def reference_source() -> str:
+    """sha256 (16 hex digits) of the code a reference solve runs: the core model, the reference and the cases."""
+    import vesselpf
+
+    pkg = Path(vesselpf.__file__).parent
+    files = sorted((pkg / "model").glob("*.py")) + [pkg / "analysis" / n for n in ("reference.py", "actuated.py")]
+    h = hashlib.sha256()
+    for f in files + [pkg / "cases.py"]:
+        h.update(f.relative_to(pkg).as_posix().encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def accurate_reference(case: str = "sine"):
-    """DOP853 at rtol = atol = 1e-10 (about 1e-9 m), computed once per case and cached in benchmarks/results."""
+    """DOP853 at rtol = atol = 1e-10 (about 1e-9 m), computed once per case and per :func:`reference_source`, and
+    cached in benchmarks/results (a cache of other code is solved again)."""
     from vesselpf.analysis.reference import ReferenceResult, solve_reference
     from vesselpf.cases import CASES
 
-    path = ref_file(case)
+    path, source = ref_file(case), reference_source()
     if path.is_file():
         d = np.load(path)
-        cols = {k.replace("__", "."): d[k] for k in d.files if k not in ("time", "meta")}
-        return ReferenceResult(d["time"], cols, True), json.loads(str(d["meta"]))
+        meta = json.loads(str(d["meta"]))
+        if meta.get("source") == source:
+            cols = {k.replace("__", "."): d[k] for k in d.files if k not in ("time", "meta")}
+            return ReferenceResult(d["time"], cols, True), meta
     start = clock()
     ref = solve_reference(CASES[case], output_interval=0.5)
     wall, cpu = since(start)
     meta = {"wall_s": wall, "cpu_s": cpu, "nfev": ref.nfev, "method": "DOP853", "rtol": 1e-10, "atol": 1e-10}
+    meta["source"] = source
     RESULTS.mkdir(parents=True, exist_ok=True)
     np.savez(path, time=ref.time, meta=json.dumps(meta), **{k.replace(".", "__"): v for k, v in ref.columns.items()})
     return ref, meta

@@ -6,9 +6,8 @@ and propulsion of ``vesselpf.model.actuators``, for :class:`vesselpf.analysis.re
 * rudder with a pure rate limit (T_delta = 0, R finite): delta' = R sign(sat(delta_c) - delta) is discontinuous on
   delta = sat(delta_c). Its Filippov solution has two modes: *ramp* (delta' = +-R until delta reaches the target:
   event ``reach``) and *track* (delta = sat(delta_c(x)) while |d sat(delta_c)/dt| <= R: event ``leave`` when the
-  target moves faster than R, then ramp again). d sat(delta_c)/dt is a central difference along the vector field.
-  While theta slides on a corner the rudder follows Filippov's combination of the two pieces' servos, each
-  regularised with :data:`SLIDE_SERVO` (mode ``slide``);
+  target moves faster than R, then ramp again). d sat(delta_c)/dt is a central difference along the vector field,
+  also while theta waits on a corner (the loop is then on the new piece);
 * static channels (no rate limit, no lag): T = sat(T_c), delta = sat(delta_c), algebraic.
 
 The closed loop is passed in (``loop``): this module knows it only through ``outputs``, ``_rhs`` and its state.
@@ -22,11 +21,8 @@ import numpy as np
 
 from ..model.actuators import INF, ActuatorLimits, ActuatorOutput, Actuators, servo_rate
 
-#: rudder modes: free (no pure rate limit, or the sampled loop), track / ramp+ / ramp- (pure rate limit), slide
-FREE, TRACK, RAMP_UP, RAMP_DOWN, SLIDE = "free", "track", "ramp+", "ramp-", "slide"
-#: time constant [s] that regularises a pure-rate-limited rudder while theta slides on a corner (the unregularised
-#: combination of two discontinuous ramps chatters on either target and stalls the integrator)
-SLIDE_SERVO = 0.05
+#: rudder modes: free (no pure rate limit, or the sampled loop), track / ramp+ / ramp- (pure rate limit)
+FREE, TRACK, RAMP_UP, RAMP_DOWN = "free", "track", "ramp+", "ramp-"
 
 
 class ActuatorStates:
@@ -66,8 +62,6 @@ class ActuatorStates:
                 d.append(servo_rate(x, target, L.rudder_rate, L.rudder_time_constant))
             elif rudder == TRACK:
                 d.append(0.0)  # delta = target(x) algebraically; the state is written back when the mode ends
-            elif rudder == SLIDE:
-                d.append(servo_rate(x, target, L.rudder_rate, SLIDE_SERVO))
             else:
                 d.append(L.rudder_rate if rudder == RAMP_UP else -L.rudder_rate)
         if self.i_thrust is not None:
@@ -98,8 +92,8 @@ class ActuatorStates:
         return TRACK
 
     def events(self, loop, mode) -> list[Callable]:
-        """Terminal events of the rudder in ``mode`` (pure rate limit, theta not sliding): reach, leave."""
-        if not self.pure_rate or mode.sliding:
+        """Terminal events of the rudder in ``mode`` (pure rate limit): reach, leave."""
+        if not self.pure_rate:
             return []
         i, at = self.i_rudder, _At(mode.piece, mode.switched)
         if mode.rudder in (RAMP_UP, RAMP_DOWN):
@@ -125,8 +119,6 @@ class ActuatorStates:
         i = self.i_rudder
         if before.rudder == TRACK:  # the tracked angle into the state before leaving the mode
             s[i] = self.target(loop.outputs(s, _At(before.piece, before.switched))[2])
-        if after.sliding:
-            return SLIDE
         if "reach" in kinds:
             s[i] = self.target(loop.outputs(s, _At(after.piece, after.switched))[2])
         if "leave" in kinds and after.piece == before.piece:
@@ -146,8 +138,6 @@ class ActuatorStates:
                 T_r_ramp_time=0.0,
                 rudder_rate_limited=0.0,
             )
-        elif mode.rudder == SLIDE:
-            o = o._replace(T_r_rate=servo_rate(act.rudder, self.target(out), self.limits.rudder_rate, SLIDE_SERVO))
         return o
 
 

@@ -8,10 +8,10 @@ docs/verification.md); LSODA at 1e-12 is ten times cheaper and within ~1e-8 m.
 The vector field is discontinuous where the zig-zag's heading gamma_p jumps (a path corner) and where the current
 switches (theta = ``case.switch_theta``): the solve is split there (terminal events on theta) and restarted, and
 inside each piece the path is the piece's smooth extension, so no integration step ever straddles a discontinuity.
-Where theta' of the new piece points back across the corner while that of the old one points forward, theta slides
-on the corner (the co-simulation then chatters between the two pieces from step to step): the reference follows
-Filippov's solution, the convex combination of the two vector fields that keeps theta on the corner, until one of
-the two rates changes sign.
+A corner is a waypoint switch, as in the controller (``Controller.advance_theta``): once theta has reached it, the
+loop runs on the new piece and theta does not go back below the corner; where theta' of the new piece points back
+across it, theta waits on the corner (mode ``sliding``: the new piece's vector field with theta' = 0) until that
+rate turns non-negative (docs/verification.md, "Corners").
 
 With an ``actuators`` component in the case (``CaseStudy.actuator_limits``), the steering gear and propulsion of
 ``vesselpf.model.actuators`` sit between controller and plant: their dynamic channels are states appended to
@@ -67,8 +67,9 @@ class ReferenceResult:
     message: str = ""
     nfev: int = 0
     wall_time: float = 0.0
-    #: (time, kind, theta) of every restart: "corner+", "corner-", "switch", "slide" (theta starts sliding on a
-    #: corner), "leave+" / "leave-" (it leaves the corner onto the next / previous piece)
+    #: (time, kind, theta) of every restart: "corner+" (theta reaches the next corner), "switch", "slide" (theta
+    #: starts waiting on the corner it passed last), "leave+" (it leaves the corner), and the rudder's "reach" and
+    #: "leave" (a pure rate limit)
     events: list[tuple[float, str, float]] = field(default_factory=list)
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -112,8 +113,8 @@ def path_pieces(path: Path) -> list[Path]:
 
 # -- the closed loop ------------------------------------------------------------------------------------------------
 class Mode(NamedTuple):
-    """Discrete state of the piecewise-smooth loop: path piece, current switched, theta sliding on the corner
-    below ``piece`` (diagnostics then use ``piece``, as the controller does for theta >= corner)."""
+    """Discrete state of the piecewise-smooth loop: path piece, current switched, theta waiting on the corner below
+    ``piece`` (``sliding``: theta' of the piece points back across it)."""
 
     piece: int
     switched: bool
@@ -197,23 +198,16 @@ class ClosedLoop:
         return (*d_plant, est.dx_hat, est.dy_hat, est.dVx_hat, est.dVy_hat, theta_dot)
 
     def rhs(self, t, s, mode: Mode):
-        """The closed-loop vector field in ``mode``; sliding on a corner: Filippov's convex combination of the two
-        pieces' fields that keeps theta on the corner (theta' = 0)."""
-        if not mode.sliding:
-            return self._rhs(s, mode.piece, mode.switched, mode.rudder)
-        lo = self._rhs(s, mode.piece - 1, mode.switched, mode.rudder)
-        hi = self._rhs(s, mode.piece, mode.switched, mode.rudder)
-        a, b = lo[10], hi[10]  # a > 0 > b while sliding
-        w = b / (b - a)
-        mix = tuple(w * p + (1.0 - w) * q for p, q in zip(lo, hi))
-        return mix[:10] + (0.0,) + mix[11:]
+        """The closed-loop vector field in ``mode``; waiting on a corner: the piece's field with theta' = 0."""
+        f = self._rhs(s, mode.piece, mode.switched, mode.rudder)
+        return f[:10] + (0.0,) + f[11:] if mode.sliding else f
 
     def events(self, mode: Mode) -> list[Callable]:
         """Terminal events of ``mode``, each with ``kind``, ``direction`` and ``level`` (None: not a theta level).
 
-        Smooth piece k: theta crossing the corners at both ends of the piece, and the current switch. Sliding on
-        the corner below piece k: theta' of piece k turning non-negative (leave onto piece k) or theta' of piece
-        k - 1 turning non-positive (leave onto piece k - 1).
+        Smooth piece k: theta reaching the corner at its end, or back at the corner at its start (it waits there),
+        and the current switch. Waiting on the corner below piece k: theta' of piece k turning non-negative. The
+        rudder's events in both.
         """
         evs = []
 
@@ -232,13 +226,14 @@ class ClosedLoop:
 
         k = mode.piece
         if mode.sliding:
-            return [make("leave+", 1.0, piece=k), make("leave-", -1.0, piece=k - 1)]
-        if k < len(self.corners):
-            evs.append(make("corner+", 1.0, level=self.corners[k]))
-        if k > 0:
-            evs.append(make("corner-", -1.0, level=self.corners[k - 1]))
-        if not mode.switched and self.current_law.can_switch:
-            evs.append(make("switch", 1.0, level=self.current_law.switch_theta))
+            evs.append(make("leave+", 1.0, piece=k))
+        else:
+            if k < len(self.corners):
+                evs.append(make("corner+", 1.0, level=self.corners[k]))
+            if k > 0:
+                evs.append(make("slide", -1.0, level=self.corners[k - 1]))
+            if not mode.switched and self.current_law.can_switch:
+                evs.append(make("switch", 1.0, level=self.current_law.switch_theta))
         if self.act is not None:  # the rudder reaching its target or the target outrunning the gear
             evs += self.act.events(self, mode)
         return evs
@@ -285,12 +280,10 @@ class ClosedLoop:
 def _apply_event(mode: Mode, kind: str) -> Mode:
     if kind == "corner+":
         return Mode(mode.piece + 1, mode.switched)
-    if kind == "corner-":
-        return Mode(mode.piece - 1, mode.switched)
+    if kind == "slide":
+        return Mode(mode.piece, mode.switched, True)
     if kind == "leave+":
         return Mode(mode.piece, mode.switched)
-    if kind == "leave-":
-        return Mode(mode.piece - 1, mode.switched)
     return mode._replace(switched=True)
 
 
@@ -368,7 +361,7 @@ class _Piece:
     def restart(self, mode, fired_at: float, events: list):
         """(state, mode) after the events at ``fired_at``: every event that fired there applies, and so does every
         theta level reached there (the zig-zag's current switch coincides with its corner); theta is put exactly on
-        the level. Entering a piece whose theta' points back across the corner starts Filippov sliding."""
+        the level. Entering a piece whose theta' points back across the corner starts waiting on it."""
         s = np.array(self.dense(fired_at), dtype=float)
         before, rudder_events = mode, set()
         fired = {i for i in self.roots if self.roots[i] <= fired_at + 1e-12 * max(1.0, fired_at)}
@@ -385,12 +378,9 @@ class _Piece:
                 else:
                     mode = _apply_event(mode, ev.kind)
                 events.append((float(fired_at), ev.kind, float(s[10])))
-        if mode.piece != before.piece and not before.sliding:
-            up = max(mode.piece, before.piece)
-            a, b = self.loop.theta_rate(s, up - 1), self.loop.theta_rate(s, up)
-            if a > 0 > b:  # theta' of the new piece back across the corner, of the old one forward: sliding
-                mode = Mode(up, mode.switched, True)
-                events.append((float(fired_at), "slide", float(s[10])))
+        if mode.piece > before.piece and not mode.sliding and self.loop.theta_rate(s, mode.piece) < 0:
+            mode = Mode(mode.piece, mode.switched, True)  # theta' of the new piece back across the corner: wait
+            events.append((float(fired_at), "slide", float(s[10])))
         if self.loop.act is not None:
             mode = mode._replace(rudder=self.loop.act.restart(self.loop, s, before, mode, rudder_events))
         return s, mode

@@ -182,10 +182,20 @@ class Controller:
             self._last_point = (theta, p)
         return p
 
-    def theta_rate(self, theta: float, meas_cg, Vx_hat: float, Vy_hat: float) -> float:
-        """theta' of ``COG-eq:teta`` (the controller's own state) at the measured CG motion."""
+    def passed_corner(self, theta: float) -> tuple[int, float | None]:
+        """(smooth piece of ``theta``, the corner that starts it or None): the last waypoint passed, which theta does
+        not go back over (docs/verification.md, "Corners")."""
+        piece = self.path.segment(theta) if self.path.corners else 0
+        return piece, (self.path.corners[piece - 1] if piece > 0 else None)
+
+    def theta_rate(self, theta: float, meas_cg, Vx_hat: float, Vy_hat: float, piece: int = 0) -> float:
+        """theta' of ``COG-eq:teta`` (the controller's own state) at the measured CG motion; below the corner that
+        starts ``piece`` on that piece's extension (the leg before it is done)."""
         x, y, psi, u, v, r = cg_to_point(meas_cg, self.eps)
-        p = self.point(theta)
+        if piece == 0 or theta >= self.path.corners[piece - 1]:
+            p = self.point(theta)
+        else:
+            p = self.path.point_on(theta, piece)
         x_bp, _ = path_errors(x, y, p.x, p.y, p.gamma)
         VT, _ = current_in_path_frame(Vx_hat, Vy_hat, p.gamma)
         return theta_rate(u, v, psi, p.gamma, x_bp, VT, self.gains.k_delta)
@@ -208,9 +218,15 @@ class Controller:
         velocities extrapolated at its rates and with the current it saw (:mod:`vesselpf.model.sampled_motion`).
         Without ``predict`` the vessel seems to stand still while the path point advances, which biases x_b/p by
         about -theta' dt / 2 (docs/master.md).
+
+        A corner of the path is a waypoint switch: once theta has passed it, theta' is that of the new leg (extended
+        back over the corner) and theta does not go back below it; where theta' of the new leg points back, theta
+        waits on the corner (docs/verification.md, "Corners").
         """
+        piece, corner = self.passed_corner(theta)
         if predict and trend is not None:
-            return self._advance_theta_on_trend(theta, meas_cg, Vx_hat, Vy_hat, dt, max_substep, trend)
+            new = self._advance_theta_on_trend(theta, meas_cg, Vx_hat, Vy_hat, dt, max_substep, trend, piece)
+            return new if corner is None or new >= corner else corner
         x0, y0, psi0, u, v, r = meas_cg
         last = [None, meas_cg]  # (tau, pose) of the last prediction: RK4's two midpoint stages share their tau
 
@@ -231,12 +247,14 @@ class Controller:
 
         def rate(state):
             tau, th = state
-            return (1.0, self.theta_rate(th, pose(tau) if predict else meas_cg, Vx_hat, Vy_hat))
+            return (1.0, self.theta_rate(th, pose(tau) if predict else meas_cg, Vx_hat, Vy_hat, piece))
 
         _, theta = integrate(rate, (0.0, theta), dt, max_substep)
-        return theta
+        return theta if corner is None or theta >= corner else corner
 
-    def _advance_theta_on_trend(self, theta, meas_cg, Vx_hat, Vy_hat, dt, max_substep, trend: MotionTrend) -> float:
+    def _advance_theta_on_trend(
+        self, theta, meas_cg, Vx_hat, Vy_hat, dt, max_substep, trend: MotionTrend, piece: int = 0
+    ) -> float:
         """:meth:`advance_theta` with the pose integrated along (RK4 on (t, theta, x, y, psi)) at the trend's
         velocities and current; the law itself keeps the observer's V_hat."""
         _, _, _, u0, v0, r0 = meas_cg
@@ -245,7 +263,8 @@ class Controller:
         def rate(s):
             tau, th, x, y, psi = s
             u, v, r = u0 + du * tau, v0 + dv * tau, r0 + dr * tau
-            return (1.0, self.theta_rate(th, (x, y, psi, u, v, r), Vx_hat, Vy_hat), *kinematics(u, v, psi, Vx, Vy), r)
+            theta_dot = self.theta_rate(th, (x, y, psi, u, v, r), Vx_hat, Vy_hat, piece)
+            return (1.0, theta_dot, *kinematics(u, v, psi, Vx, Vy), r)
 
         return integrate(rate, (0.0, theta, *meas_cg[:3]), dt, max_substep)[1]
 

@@ -41,6 +41,11 @@ class Path:
         """Index of the smooth piece (between corners) that contains ``theta``."""
         return sum(1 for c in self.corners if theta >= c)
 
+    def point_on(self, theta: float, piece: int) -> PathPoint:
+        """The point at ``theta`` of smooth piece ``piece`` extended beyond its ends (a path without corners has one
+        piece: :meth:`point`)."""
+        return self.point(theta)
+
 
 class SinePath(Path):
     """The paper's sine path y = A sin(pi x / L) for x >= 0, parametrised by its exact arc length from x = 0.
@@ -193,10 +198,12 @@ class PolylinePath(Path):
         self.length = total
 
     def point(self, theta: float) -> PathPoint:
-        i = self.segment(theta)
-        g = self._headings[i]
-        x0, y0 = self.waypoints[i]
-        ds = theta - self._starts[i]
+        return self.point_on(theta, self.segment(theta))
+
+    def point_on(self, theta: float, piece: int) -> PathPoint:
+        g = self._headings[piece]
+        x0, y0 = self.waypoints[piece]
+        ds = theta - self._starts[piece]
         return PathPoint(x0 + ds * math.cos(g), y0 + ds * math.sin(g), g, 0.0, 0.0)
 
     def max_curvature(self) -> float:
