@@ -136,9 +136,9 @@ def test_corner_and_switch_restart_together(corner):
     assert np.all(corner["controller.theta"][after] >= ZIGZAG_CORNER)
 
 
-def test_sliding_is_the_limit_of_the_chattering_cosimulation(corner):
-    """The zero-order-hold loop chatters between P1 and P2 at the corner; halving its step halves its distance to
-    the reference's Filippov solution (first order)."""
+def test_the_wait_on_the_corner_is_the_limit_of_the_cosimulation(corner):
+    """Started near the corner, theta waits on it for 0.13 s in the reference; halving the zero-order-hold loop's
+    step halves its distance to the reference (first order)."""
     from vesselpf.analysis.verify import compare, zoh_loop
 
     e = [compare(zoh_loop(NEAR_CORNER, h, NEAR_CORNER.stop_time), corner)["position"] for h in (0.02, 0.01, 0.005)]
