@@ -39,6 +39,21 @@ def run_task(task: str, args: dict) -> dict:
     return {"task": task, "args": args, "failed": f"exit {proc.returncode}: {proc.stderr.strip()[-300:]}"}
 
 
+def speed_probe(repeat: int = 5, n: int = 20000) -> float:
+    """CPU µs per iteration of a fixed pure-Python loop (math and float arithmetic, no project code), the least of
+    ``repeat``: how fast this shared machine runs Python at the moment, to tell a slow hour from a slower change."""
+    import math
+
+    best = math.inf
+    for _ in range(repeat):
+        c0, s = time.process_time(), 0.0
+        for i in range(n):
+            x = i * 1e-3
+            s += math.sin(x) * math.cos(x) + x * x / (1.0 + x)
+        best = min(best, time.process_time() - c0)
+    return 1e6 * best / n
+
+
 def machine() -> dict:
     cpu = "unknown"
     try:
@@ -55,6 +70,7 @@ def machine() -> dict:
         "cpu": cpu,
         "cores": os.cpu_count(),
         "load_avg_at_start": os.getloadavg(),
+        "speed_probe_us_at_start": speed_probe(),
         "python": platform.python_version(),
         "fmpy": getattr(fmpy, "__version__", "?"),
         "platform": platform.platform(),

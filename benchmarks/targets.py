@@ -5,7 +5,8 @@ methods and tolerances below), the CPU per macro step at the fixed step 0.02 s, 
 without the controller's and observer's ``transfer_delay``. Each measurement in its own process
 (``benchmarks.worker``); raw results to ``benchmarks/results/targets.json``, the tables to ``targets.md``.
 
-The CPU time of this shared machine varies by up to 1.7x within an hour, more than the differences measured here: the
+The CPU time of this shared machine varies by up to 2x within an hour, more than the differences measured here (the
+header gives a speed probe of plain Python at the start and the end, to tell a slow hour from a slower code): the
 timed measurements (the default runs, the monolithic solves, the fixed step) run :data:`REPEAT` times, in interleaved
 rounds, and report the least CPU time of their runs (every run's is in the JSON, ``cpu_s_runs``); the ratios compare
 those. Everything else a run reports (steps, errors) is the same in every repetition, or the result says so.
@@ -18,7 +19,7 @@ import json
 import sys
 import time
 
-from .__main__ import RESULTS, machine, run_task
+from .__main__ import RESULTS, machine, run_task, speed_probe
 
 #: monolithic solves compared with each case (method, rtol = atol)
 MONOLITHIC = {
@@ -213,6 +214,11 @@ def tables(doc: dict) -> str:
         f"{' (QUICK: short runs)' if doc['quick'] else ''}; CPU times: the least of "
         f"{doc.get('repeat', 1)} interleaved runs of each measurement."
     )
+    if "speed_probe_us_at_start" in m:
+        head += (
+            f" Python speed probe (`benchmarks.__main__.speed_probe`, a fixed loop without project code): "
+            f"{m['speed_probe_us_at_start']:.3f} µs at the start, {doc['speed_probe_us_at_end']:.3f} µs at the end."
+        )
     differing = [f"{k} ({', '.join(r['differs'])})" for k, r in R.items() if r.get("differs")]
     if differing:
         head += f" Not the same in every run: {'; '.join(differing)}."
@@ -244,6 +250,7 @@ def main(argv=None) -> int:
     import os
 
     doc = {"machine": info, "quick": a.quick, "repeat": rounds, "results": results, "load_avg_at_end": os.getloadavg()}
+    doc["speed_probe_us_at_end"] = speed_probe()
     name = "targets_quick" if a.quick else "targets"
     (RESULTS / f"{name}.json").write_text(json.dumps(doc, indent=1) + "\n")
     text = tables(doc)
