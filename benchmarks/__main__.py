@@ -39,7 +39,7 @@ def run_task(task: str, args: dict) -> dict:
     return {"task": task, "args": args, "failed": f"exit {proc.returncode}: {proc.stderr.strip()[-300:]}"}
 
 
-def speed_probe(repeat: int = 5, n: int = 20000) -> float:
+def speed_probe(repeat: int = 10, n: int = 50000) -> float:
     """CPU µs per iteration of a fixed pure-Python loop (math and float arithmetic, no project code), the least of
     ``repeat``: how fast this shared machine runs Python at the moment, to tell a slow hour from a slower change."""
     import math
