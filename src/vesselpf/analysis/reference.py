@@ -403,7 +403,7 @@ def solve_reference(
     and at the current switch (the solver is stepped here so that a failure keeps every accepted step).
 
     ``initial`` overrides the initial state (layout :data:`STATE`, plant part at the CG, or at the pivot for
-    ``plant="pivot"``). On failure (ControlError, integrator failure, theta sliding on a corner) raises
+    ``plant="pivot"``). On failure (ControlError, integrator failure) raises
     :class:`ReferenceSolveError` carrying the partial result, or returns it with ``complete=False`` if
     ``raise_on_failure`` is false.
     """
