@@ -226,7 +226,13 @@ class Controller:
         piece, corner = self.passed_corner(theta)
         if predict and trend is not None:
             new = self._advance_theta_on_trend(theta, meas_cg, Vx_hat, Vy_hat, dt, max_substep, trend, piece)
-            return new if corner is None or new >= corner else corner
+        else:
+            new = self._advance_theta_held(theta, meas_cg, Vx_hat, Vy_hat, dt, max_substep, predict, piece)
+        return new if corner is None or new >= corner else corner
+
+    def _advance_theta_held(self, theta, meas_cg, Vx_hat, Vy_hat, dt, max_substep, predict: bool, piece: int) -> float:
+        """:meth:`advance_theta` with the pose carried along at the held velocities and V_hat (closed form), or held
+        (not ``predict``)."""
         x0, y0, psi0, u, v, r = meas_cg
         last = [None, meas_cg]  # (tau, pose) of the last prediction: RK4's two midpoint stages share their tau
 
@@ -249,8 +255,7 @@ class Controller:
             tau, th = state
             return (1.0, self.theta_rate(th, pose(tau) if predict else meas_cg, Vx_hat, Vy_hat, piece))
 
-        _, theta = integrate(rate, (0.0, theta), dt, max_substep)
-        return theta if corner is None or theta >= corner else corner
+        return integrate(rate, (0.0, theta), dt, max_substep)[1]
 
     def _advance_theta_on_trend(
         self, theta, meas_cg, Vx_hat, Vy_hat, dt, max_substep, trend: MotionTrend, piece: int = 0
