@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Sequence
+from operator import itemgetter
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
@@ -117,6 +118,15 @@ EXPECTED_ERRORS = (ValueError, ArithmeticError)
 STATE_FORMAT = 1
 
 
+def _picker(names: tuple[str, ...]) -> Callable[[dict], tuple]:
+    """``picker(values) -> tuple`` of ``values[n]`` for ``names`` in order (``operator.itemgetter``, a tuple for any
+    number of names)."""
+    if len(names) == 1:
+        (name,) = names
+        return lambda values: (values[name],)
+    return itemgetter(*names) if names else (lambda values: ())
+
+
 def first_non_finite(values: Iterable[tuple[str, float]]) -> str | None:
     """``"name = value"`` of the first pair whose value is NaN or infinite, else None."""
     for name, value in values:
@@ -150,6 +160,8 @@ class VesselFmu(Fmi2Slave):
         self._units: dict[str, str] = {}
         self._nominal: dict[str, float] = {}  # FMI nominal values (a master scales its step-size tolerance by them)
         self._inputs: list[str] = []
+        self._input_names: tuple[str, ...] = ()  # the same, as a tuple (:meth:`values` caches a picker per tuple)
+        self._pickers: dict[tuple[str, ...], Callable[[dict], tuple]] = {}
         self._input_set: set = set()
         self._parameters: list[str] = []
         self._output_deps: dict[str, tuple[str, ...]] = {}
@@ -201,6 +213,7 @@ class VesselFmu(Fmi2Slave):
         self._store(name, unit, nominal)
         self._values[name] = float(start)
         self._inputs.append(name)
+        self._input_names = tuple(self._inputs)
         self._input_set.add(name)
         self._register(
             Real(
@@ -259,16 +272,17 @@ class VesselFmu(Fmi2Slave):
     def get_real(self, vrs):
         """Values of Real variables (pythonfmu's version tests each variable's type and converts on every call).
         Outputs after initialization, all finite and computable: in one pass; else each through ``_get_output``."""
-        outs = self._real_out
-        if self._config_error is None and not self._in_init and all(vr in outs for vr in vrs):
-            try:
-                values = [float(outs[vr][1]()) for vr in vrs]
+        if self._config_error is None and not self._in_init:
+            outs = self._real_out
+            try:  # a reference that is no output fails the lookup before any getter runs
+                items = [outs[vr] for vr in vrs]
+                values = [float(getter()) for _, getter in items]
             except Exception:
                 values = None
             if values is not None and math.isfinite(sum(values)):
                 last = self._last_out
-                for vr, value in zip(vrs, values):
-                    last[outs[vr][0]] = value
+                for (name, _), value in zip(items, values):
+                    last[name] = value
                 return values
         get = self._real_get
         return [get[vr]() for vr in vrs]
@@ -358,7 +372,14 @@ class VesselFmu(Fmi2Slave):
         return self._values[name]
 
     def values(self, names: Iterable[str]) -> tuple[float, ...]:
-        return tuple(self._values[n] for n in names)
+        """The values of ``names`` (a tuple of names gets one cached ``itemgetter``: this runs several times per
+        step)."""
+        if type(names) is not tuple:  # a list, a generator: no cache (a generator's key would be its id)
+            return tuple(self._values[n] for n in names)
+        get = self._pickers.get(names)
+        if get is None:
+            get = self._pickers[names] = _picker(tuple(names))
+        return get(self._values)
 
     # -- hooks for the shells -----------------------------------------------------------------------------------
     def inputs_changed(self) -> None:
@@ -431,8 +452,8 @@ class VesselFmu(Fmi2Slave):
     def check_inputs(self) -> str | None:
         """Failure message if an input is NaN or infinite."""
         values = self._values
-        if all([math.isfinite(values[n]) for n in self._inputs]):  # the usual case, without building pairs
-            return None
+        if math.isfinite(sum(self.values(self._input_names))):  # the usual case: one test (a sum overflowing to inf
+            return None  # alone is looked at below)
         bad = first_non_finite((n, values[n]) for n in self._inputs)
         return None if bad is None else f"input {bad} is not finite"
 
