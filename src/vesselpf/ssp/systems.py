@@ -67,8 +67,15 @@ STEP_CONTROL = {"tolerance": 2e-3, "relative_tolerance": 2e-2, "max_step": 0.5}
 #: expands in r, whose error shifts r by itself over dT_r/dr). Behind a rate-limited gear the angle (+-35 deg) and
 #: its command are plain angles: at 2000 rad their hold error never counted, and 0.5 s steps drifted 0.134 m from the
 #: monolithic solution where the boost layer takes over (50-150 s); at 1 rad, 0.029 m before the zig-zag's corner
-#: in 1298 steps, where 0.25 s steps at 2000 rad made 0.051 m in 1801 (docs/master.md)
-STEP_CONTROL_LIMITED = {**STEP_CONTROL, "nominals": (("actuators.T_r_cmd", 1.0), ("plant.T_r", 1.0))}
+#: in 1298 steps, where 0.25 s steps at 2000 rad made 0.051 m in 1801 (docs/master.md). Their tolerances are twice
+#: the paper cases': as accurate as at the paper cases' (sine-limited 0.036 m against 0.039 m, zigzag-limited 0.027 m
+#: against 0.028 m) in 6.5 % and 13 % fewer steps (docs/performance.md, the tolerance table)
+STEP_CONTROL_LIMITED = {
+    **STEP_CONTROL,
+    "tolerance": 4e-3,
+    "relative_tolerance": 4e-2,
+    "nominals": (("actuators.T_r_cmd", 1.0), ("plant.T_r", 1.0)),
+}
 #: the longest macro step behind the limited cases' actuators when the hull holds the rudder angle over a step (a
 #: swapped hull, without the plant's rudder-motion inputs plant.RUDDER_RAMP): the boosted yaw loop is then sampled
 #: with the rudder held, and 0.5 s steps settled the zig-zag into a 0.47 m limit cycle before its corner
