@@ -76,6 +76,7 @@ def fmu_rows(rows):
     vrs = [cur.info.variables[v].vr for v in ("V_x", "V_y", "switched")]
     bench(rows, "FMI: current getReal, 3 values, fmpy's FMU2Slave.getReal", lambda: cur.fmu.getReal(vrs))
     bench(rows, "FMI: current setReal, 1 value", cur.real_setter(["theta"])[0])
+    bridge_rows(rows, cur, vrs)
     bench(rows, "FMI: plant getReal, 6 states", plant.real_getter(["x", "y", "psi", "u_r", "v_r", "r"]))
     s, arr = plant.real_setter(["T_u", "T_r"])
     arr[0] = 1e5
@@ -97,6 +98,17 @@ def fmu_rows(rows):
 
     bench(rows, "FMU: controller setReal x + getReal T_u, T_r (evaluates)", evaluate)
     bench(rows, "FMU: controller set + get + doStep 0.02 s", full)
+
+
+def bridge_rows(rows, cur, vrs):
+    """The same calls on the current's Python object inside the FMU (found through ``gc``): what the master's call
+    costs beyond it is fmpy's ctypes call and pythonfmu's C++ layer (the GIL, a Python list built value by value,
+    the method looked up by name, the log queue checked), the same for every pythonfmu FMU."""
+    import gc
+
+    slave = next(o for o in gc.get_objects() if type(o).__name__ == "OceanCurrent")
+    bench(rows, "Python inside the FMU: current get_real, 3 values", lambda: slave.get_real(vrs))
+    bench(rows, "Python inside the FMU: current do_step", lambda: slave.do_step(0.0, 0.02))
 
 
 if __name__ == "__main__":
