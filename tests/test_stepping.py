@@ -151,9 +151,11 @@ def test_output_times_are_computed_and_end_at_stop():
 
 def test_step_log_summary():
     log = StepLog(times=[0.0, 0.1], sizes=[0.1, 0.2], errors=[0.5, 0.9], limits=[1, 1], inputs=["a.u", "b.u"])
+    log.bounds = ["growth", "error"]
     s = log.summary()
     assert s["steps"] == 2 and s["max_step_s"] == 0.2 and s["max_error_estimate"] == 0.9
-    assert s["limiting_inputs"] == {"b.u": 2}
+    assert s["limiting_inputs"] == {"b.u": 1}  # the first step's successor was set by the growth limit
+    assert s["next_step_set_by"] == {"growth": 1, "error": 1}
 
 
 # -- the loop, on small FMUs ----------------------------------------------------------------------------------------
@@ -205,6 +207,20 @@ def test_steps_follow_the_error_and_land_on_the_output_times(tmp_path, fmus):
     assert log.sizes[0] < log.sizes[len(log.sizes) // 2] < log.sizes[-1] <= 0.5
     assert res.columns["int.x"][-1] == pytest.approx(exact(log), rel=1e-12)
     assert set(log.limiting) <= {"k.u", "int.u"}
+
+
+def test_the_manifest_names_an_input_only_for_the_steps_its_error_set(tmp_path, fmus):
+    """At max_step or the growth limit no input limits the step: the manifest said that the input with the largest
+    error estimate did (zigzag-limited: current.theta "limited" 1134 steps, all of them 0.5 s long)."""
+    control = StepControl(tolerance=1.0, initial_step=0.2, max_step=0.5)
+    log = Simulation(decay(tmp_path / "d", fmus)).run(control, 4.0, 0.5).step_log
+    s = log.summary()
+    assert len(log.bounds) == len(log.sizes)
+    assert s["next_step_set_by"]["max_step"] >= len(log.sizes) - 3 and "error" not in s["next_step_set_by"]
+    assert s["limiting_inputs"] == {}
+    tight = StepControl(tolerance=1e-3, relative_tolerance=0.0, initial_step=1e-3, max_step=0.5)
+    s = Simulation(decay(tmp_path / "t", fmus)).run(tight, 4.0, 0.5).step_log.summary()
+    assert sum(s["limiting_inputs"].values()) == s["next_step_set_by"]["error"] > 0
 
 
 def test_a_rejected_step_leaves_no_trace(tmp_path, fmus):

@@ -87,14 +87,20 @@ class AdaptiveStepper:
         self._save(t)
         return self.prop.values()
 
-    def _next(self, h_used: float, h_nominal: float, err: float) -> float:
-        """The step after an accepted one of ``h_used`` (``h_nominal`` if the output grid did not shorten it)."""
+    def _next(self, h_used: float, h_nominal: float, err: float) -> tuple[float, str]:
+        """The step after an accepted one of ``h_used`` (``h_nominal`` if the output grid did not shorten it), and what
+        set it (:attr:`StepLog.bounds`)."""
         c = self.control
-        factor = min(c.growth, max(c.shrink, c.safety / err)) if err > 0 else c.growth
+        by_error = err > 0 and c.safety / err < c.growth
+        factor = max(c.shrink, c.safety / err) if by_error else c.growth
         proposal = h_used * factor
         if h_used < h_nominal and factor >= 1.0:  # shortened to land on an output time: keep the nominal step
             proposal = min(c.growth * h_nominal, max(h_nominal, proposal))
-        return min(c.max_step, max(c.min_step, proposal))
+        if proposal >= c.max_step:
+            return c.max_step, "max_step"
+        if proposal <= c.min_step:
+            return c.min_step, "min_step"
+        return proposal, "error" if by_error else "growth"
 
     def run(
         self,
@@ -144,7 +150,8 @@ class AdaptiveStepper:
                 self.error.accepted(before, hh)
                 if log.rollback:
                     self._since.append((t, hh, after))
-                h = self._next(hh, h, err)
+                h, bound = self._next(hh, h, err)
+                log.bounds.append(bound)
                 t, before = t_new, after
                 prop.last_good = t
                 if checkpoint is not None:

@@ -121,6 +121,9 @@ class StepLog:
     sizes: list[float] = field(default_factory=list)
     errors: list[float] = field(default_factory=list)
     limits: list[int] = field(default_factory=list)  #: index (in ``inputs``) of the input that set each error
+    #: what set the size of the step after each accepted one: "error" (its error estimate), "growth" (the growth
+    #: limit), "max_step" or "min_step"; only an "error" step is limited by the input of ``limits``
+    bounds: list[str] = field(default_factory=list)
     inputs: list[str] = field(default_factory=list)  #: '<component>.<input>' of every error-controlled input
     rejected: int = 0  #: steps retried because the error estimate exceeded 1
     retries: list[tuple[float, float, float, float]] = field(default_factory=list)  #: (t, h tried, e, h next)
@@ -134,8 +137,9 @@ class StepLog:
 
     @property
     def limiting(self) -> Counter:
-        """input -> number of accepted steps whose error estimate it set."""
-        return Counter(self.inputs[i] for i in self.limits)
+        """input -> number of accepted steps whose error estimate, set by that input, set the next step's size (at
+        ``max_step`` or the growth limit the largest error limits nothing)."""
+        return Counter(self.inputs[i] for i, bound in zip(self.limits, self.bounds) if bound == "error")
 
     def summary(self) -> dict:
         """The manifest's ``step_control`` record of the steps taken."""
@@ -152,6 +156,7 @@ class StepLog:
             "max_step_s": max(self.sizes) if n else None,
             "mean_step_s": (sum(self.sizes) / n) if n else None,
             "max_error_estimate": max(self.errors) if n else None,
+            "next_step_set_by": dict(Counter(self.bounds).most_common()),
             "limiting_inputs": dict(self.limiting.most_common(8)),
         }
 
