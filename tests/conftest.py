@@ -142,9 +142,9 @@ class FmuHarness:
         if fmu.component is not None:  # fmi2Instantiate succeeded
             fmu.terminate()
             fmu.fmi2FreeInstance(fmu.component)
-            if is_pythonfmu(self.model_description):
-                release_library(fmu.dll)
-                fmu.freeLibrary()
+        if is_pythonfmu(self.model_description):  # a failed fmi2Instantiate made the library's state too
+            release_library(fmu.dll)
+            fmu.freeLibrary()
         shutil.rmtree(self.unzipdir, ignore_errors=True)
 
 

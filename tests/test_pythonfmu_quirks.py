@@ -273,6 +273,36 @@ def test_no_use_after_free_in_the_library_destructor_at_exit(cases):
     assert "finalizePythonInterpreter" not in run.stderr
 
 
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="needs valgrind")
+def test_no_use_after_free_at_exit_after_a_failed_instantiate(cases):
+    """The same use after free for the library of an FMU whose fmi2Instantiate failed: createInstance made its
+    pyState before the constructor threw, and the master did not release the library of an instance it never got.
+    Seen in a clean clone's test run (2026-12-15) as "corrupted double-linked list" and exit status -6 after the
+    syntax error was reported (test_syntax_error_in_a_model_script_is_reported; 180 runs of it by hand after that all
+    exited 1); valgrind shows the invalid read at every such exit."""
+    code = """if True:
+        import sys
+        from vesselpf.master import SimulationError
+        from vesselpf.runner import simulate
+        try:
+            simulate(sys.argv[1], stop=0.1)
+        except SimulationError as e:
+            assert "fmi2Instantiate failed" in str(e), e
+        else:
+            raise AssertionError("the broken FMU ran")
+    """
+    path = os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")])
+    run = subprocess.run(
+        ["valgrind", "--error-limit=no", sys.executable, "-c", code, str(cases["syntax"])],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        env=dict(os.environ, PYTHONPATH=path, PYTHONMALLOC="malloc"),
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert "finalizePythonInterpreter" not in run.stderr, run.stderr[-3000:]
+
+
 # -- Ctrl-C and --timeout: named as such, not as the fmi2Fatal of whichever FMU was running -------------------------
 @pytest.mark.parametrize("delay", [1.0, 1.7])
 def test_ctrl_c_is_reported_as_an_interruption(cases, tmp_path, delay):

@@ -258,19 +258,25 @@ class ComponentInstance:
     def close(self) -> None:
         """Terminate and free the instance, then release its library (the unzip folder can be deleted after).
 
-        Not instantiated (fmi2Instantiate failed): nothing to call (fmpy's terminate would pass NULL, a SIGSEGV in
-        pythonfmu's fmi2Terminate). After fmi2Fatal: no call at all, the instance is leaked. pythonfmu libraries get
-        ``finalizePythonInterpreter`` (:func:`vesselpf.fmu.pythonfmu_quirks.release_library`) and are unloaded;
-        other FMUs are freed but their libraries stay loaded (objects of the FMU may still point into them).
+        Not instantiated (fmi2Instantiate failed): nothing to call on the instance (fmpy's terminate would pass NULL,
+        a SIGSEGV in pythonfmu's fmi2Terminate), but a pythonfmu library is released all the same: its
+        ``createInstance`` made the library's interpreter state before the constructor failed, and left loaded, the
+        library's destructor frees it a second time at exit (heap corruption, "corrupted double-linked list").
+        After fmi2Fatal: no call at all, the instance is leaked. pythonfmu libraries get ``finalizePythonInterpreter``
+        (:func:`vesselpf.fmu.pythonfmu_quirks.release_library`) and are unloaded; other FMUs are freed but their
+        libraries stay loaded (objects of the FMU may still point into them).
         """
         if self.fmu is None:
             return
         fmu, self.fmu = self.fmu, None
         self._do_step = self._component = None
+        pythonfmu = pythonfmu_quirks.is_pythonfmu(self.md)
         component = getattr(fmu, "component", None)
         if component is None:  # fmi2Instantiate failed (or never ran)
+            if pythonfmu:
+                pythonfmu_quirks.release_library(fmu.dll)
+                fmu.freeLibrary()
             return
-        pythonfmu = pythonfmu_quirks.is_pythonfmu(self.md)
         if self.fatal:
             if pythonfmu:
                 pythonfmu_quirks.release_library(fmu.dll)
