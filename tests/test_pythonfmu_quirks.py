@@ -256,18 +256,26 @@ def test_many_runs_in_one_process_free_everything(cases, tmp_path):
     assert list(tmp.iterdir()) == []
 
 
-@pytest.mark.skipif(shutil.which("valgrind") is None, reason="needs valgrind")
-def test_no_use_after_free_in_the_library_destructor_at_exit(cases):
-    """pythonfmu's __attribute__((destructor)) runs finalizePythonInterpreter after exit() destroyed its static
-    pyState (NTNU-IHB/PythonFMU#229): the master calls it while pyState is alive."""
-    code = "import sys; from vesselpf.runner import simulate; assert simulate(sys.argv[1], stop=0.1).complete"
+def under_valgrind(code: str, ssp: Path) -> subprocess.CompletedProcess:
+    """``code`` (with ``ssp`` as sys.argv[1]) run by valgrind's memcheck, Python's allocator off so it sees every
+    block."""
     path = os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")])
-    run = subprocess.run(
-        ["valgrind", "--error-limit=no", sys.executable, "-c", code, str(cases["sine"])],
+    return subprocess.run(
+        ["valgrind", "--error-limit=no", sys.executable, "-c", textwrap.dedent(code), str(ssp)],
         capture_output=True,
         text=True,
         timeout=900,
         env=dict(os.environ, PYTHONPATH=path, PYTHONMALLOC="malloc"),
+    )
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="needs valgrind")
+def test_no_use_after_free_in_the_library_destructor_at_exit(cases):
+    """pythonfmu's __attribute__((destructor)) runs finalizePythonInterpreter after exit() destroyed its static
+    pyState (NTNU-IHB/PythonFMU#229): the master calls it while pyState is alive."""
+    run = under_valgrind(
+        "import sys; from vesselpf.runner import simulate; assert simulate(sys.argv[1], stop=0.1).complete",
+        cases["sine"],
     )
     assert run.returncode == 0, run.stderr[-3000:]
     assert "finalizePythonInterpreter" not in run.stderr
@@ -280,7 +288,7 @@ def test_no_use_after_free_at_exit_after_a_failed_instantiate(cases):
     Seen in a clean clone's test run (2026-12-15) as "corrupted double-linked list" and exit status -6 after the
     syntax error was reported (test_syntax_error_in_a_model_script_is_reported; 180 runs of it by hand after that all
     exited 1); valgrind shows the invalid read at every such exit."""
-    code = """if True:
+    code = """
         import sys
         from vesselpf.master import SimulationError
         from vesselpf.runner import simulate
@@ -291,14 +299,7 @@ def test_no_use_after_free_at_exit_after_a_failed_instantiate(cases):
         else:
             raise AssertionError("the broken FMU ran")
     """
-    path = os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")])
-    run = subprocess.run(
-        ["valgrind", "--error-limit=no", sys.executable, "-c", code, str(cases["syntax"])],
-        capture_output=True,
-        text=True,
-        timeout=900,
-        env=dict(os.environ, PYTHONPATH=path, PYTHONMALLOC="malloc"),
-    )
+    run = under_valgrind(code, cases["syntax"])
     assert run.returncode == 0, run.stderr[-3000:]
     assert "finalizePythonInterpreter" not in run.stderr, run.stderr[-3000:]
 
