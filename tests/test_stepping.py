@@ -211,7 +211,7 @@ def test_steps_follow_the_error_and_land_on_the_output_times(tmp_path, fmus):
 
 def test_the_manifest_names_an_input_only_for_the_steps_its_error_set(tmp_path, fmus):
     """At max_step or the growth limit no input limits the step: the manifest said that the input with the largest
-    error estimate did (zigzag-limited: current.theta "limited" 1134 steps, all of them 0.5 s long)."""
+    error estimate did (zigzag-limited's manifest: current.theta "limited" 1137 steps that max_step had set)."""
     control = StepControl(tolerance=1.0, initial_step=0.2, max_step=0.5)
     log = Simulation(decay(tmp_path / "d", fmus)).run(control, 4.0, 0.5).step_log
     s = log.summary()

@@ -378,7 +378,7 @@ class VesselFmu(Fmi2Slave):
             return tuple(self._values[n] for n in names)
         get = self._pickers.get(names)
         if get is None:
-            get = self._pickers[names] = _picker(tuple(names))
+            get = self._pickers[names] = _picker(names)
         return get(self._values)
 
     # -- hooks for the shells -----------------------------------------------------------------------------------
